@@ -1,0 +1,41 @@
+# SkyEye ROS 2: two commands on a fresh machine.
+#   make demo   creates .venv, installs everything, runs the main job
+#   make test   creates .venv if needed, runs the whole suite
+SHELL := /bin/bash
+PYTHON ?= python3
+VENV ?= .venv
+PY := $(VENV)/bin/python
+STAMP := $(VENV)/.installed-stamp
+
+# DDS traffic stays on this machine; tests pick their own ROS_DOMAIN_ID per process.
+export ROS_AUTOMATIC_DISCOVERY_RANGE := LOCALHOST
+export PYTHONDONTWRITEBYTECODE := 1
+
+.PHONY: venv test demo bench clean help
+
+help:
+	@echo "make demo   - create .venv, install, run the demo on the sample drive"
+	@echo "make test   - create .venv if needed, run the test suite"
+	@echo "make bench  - run the benchmarks (slow; writes benchmarks/results/*.json)"
+
+$(STAMP): setup.py package.xml
+	@test -x $(PY) || $(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install --quiet --upgrade pip setuptools wheel
+	$(PY) -m pip install --quiet -e '.[ros,test]'
+	@touch $(STAMP)
+
+venv: $(STAMP)
+
+test: $(STAMP)
+	@set +e; $(PY) -m pytest -q -ra tests; rc=$$?; \
+	if [ $$rc -eq 5 ]; then echo "make test: pytest collected no tests: treating as a failure"; exit 1; fi; \
+	exit $$rc
+
+demo: $(STAMP)
+	$(VENV)/bin/skyeye demo
+
+bench: $(STAMP)
+	bash benchmarks/run_all.sh
+
+clean:
+	rm -rf $(VENV) build *.egg-info .pytest_cache

@@ -1,0 +1,47 @@
+"""One distribution shipping skyeye_core and skyeye_ros (ROS package skyeye_ros, ament_python)."""
+
+from glob import glob
+
+from setuptools import find_packages, setup
+
+PACKAGE = "skyeye_ros"
+
+setup(
+    name=PACKAGE,
+    version="0.1.0",
+    description="SkyEye BEV semantic mapping from a monocular camera, for ROS 2 Jazzy",
+    python_requires=">=3.10",
+    packages=find_packages(include=["skyeye_core", "skyeye_core.*", "skyeye_ros", "skyeye_ros.*"]),
+    package_data={"skyeye_core": ["profiles/*.yaml"]},
+    data_files=[
+        ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
+        (f"share/{PACKAGE}", ["package.xml"]),
+        (f"share/{PACKAGE}/launch", glob("launch/*.launch.py")),
+        (f"share/{PACKAGE}/msg_configs", glob("msg_configs/*.yaml")),
+    ],
+    install_requires=[
+        "setuptools",
+        "numpy",
+        "torch",
+        "torchvision",
+        "onnx",
+        "onnxscript",
+        "onnxruntime",
+        "opencv-python-headless",
+        "rosbags>=0.11,<0.12",
+        "scikit-learn",
+        "tqdm",
+        "pyyaml",
+    ],
+    extras_require={
+        "ros": ["ros-jazzy-rclpy", "ros-rclpy==7.1.6", "ros-jazzy-common-interfaces", "ros-jazzy-rmw-fastrtps-cpp"],
+        "test": ["pytest"],
+    },
+    zip_safe=True,
+    entry_points={
+        "console_scripts": [
+            "skyeye = skyeye_ros.cli:main",
+            "skyeye_bev_node = skyeye_ros.node.main:main",
+        ]
+    },
+)

@@ -1,0 +1,86 @@
+"""The metadata JSON stored in every exported ``.onnx`` file (DESIGN.md section 4).
+
+The node and replay read it so that the ``.onnx`` file alone configures them. Stored as
+``metadata_props`` key :data:`METADATA_KEY`.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, field
+
+from ..classes import BEV_CLASSES, BEV_PALETTE
+from ..geometry.grid import GridSpec
+
+__all__ = ["METADATA_KEY", "SCHEMA_VERSION", "ModelMetadata"]
+
+METADATA_KEY = "skyeye"
+SCHEMA_VERSION = 1
+
+
+@dataclass(frozen=True)
+class ModelMetadata:
+    """What a SkyEye ONNX file says about itself.
+
+    Attributes:
+        grid: the GridSpec of the BEV output (``bev_classes`` is ``(1, *grid.bev_shape_zx)``).
+        class_names: BEV class names, index = class id.
+        palette: RGB colour per class id.
+        image_wh: training image size (W, H); the node resizes input to it.
+        profile: model profile name (``paper``, ``lite``, ...).
+        camera_height_m: camera height above ground assumed by the grid (for the grid origin).
+        outputs: output names present in the graph.
+    """
+
+    grid: GridSpec
+    class_names: tuple[str, ...] = BEV_CLASSES
+    palette: tuple[tuple[int, int, int], ...] = tuple(tuple(int(v) for v in c) for c in BEV_PALETTE)
+    image_wh: tuple[int, int] = (704, 192)
+    profile: str = "lite"
+    camera_height_m: float = 1.55
+    outputs: tuple[str, ...] = ("bev_classes", "bev_confidence")
+    schema_version: int = SCHEMA_VERSION
+    extra: dict = field(default_factory=dict)
+
+    def to_json(self) -> str:
+        return json.dumps(
+            {
+                "schema_version": self.schema_version,
+                "grid": self.grid.to_dict(),
+                "class_names": list(self.class_names),
+                "palette": [list(c) for c in self.palette],
+                "image_wh": list(self.image_wh),
+                "profile": self.profile,
+                "camera_height_m": self.camera_height_m,
+                "outputs": list(self.outputs),
+                "extra": self.extra,
+            },
+            sort_keys=True,
+        )
+
+    @classmethod
+    def from_json(cls, text: str) -> "ModelMetadata":
+        """Parse; raises ValueError naming the missing/invalid field."""
+        try:
+            d = json.loads(text)
+        except json.JSONDecodeError as exc:
+            raise ValueError(f"model metadata '{METADATA_KEY}' is not JSON: {exc}") from None
+        if not isinstance(d, dict):
+            raise ValueError(f"model metadata '{METADATA_KEY}': expected a JSON object")
+        version = d.get("schema_version")
+        if version != SCHEMA_VERSION:
+            raise ValueError(f"model metadata schema_version {version!r} unsupported; expected {SCHEMA_VERSION}")
+        try:
+            return cls(
+                grid=GridSpec.from_dict(d["grid"]),
+                class_names=tuple(d["class_names"]),
+                palette=tuple(tuple(int(v) for v in c) for c in d["palette"]),
+                image_wh=(int(d["image_wh"][0]), int(d["image_wh"][1])),
+                profile=str(d["profile"]),
+                camera_height_m=float(d["camera_height_m"]),
+                outputs=tuple(d["outputs"]),
+                schema_version=int(version),
+                extra=dict(d.get("extra", {})),
+            )
+        except KeyError as exc:
+            raise ValueError(f"model metadata '{METADATA_KEY}': missing field {exc}") from None

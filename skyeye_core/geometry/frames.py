@@ -1,0 +1,28 @@
+"""Named frames and the few chains every module uses (DESIGN.md section 4).
+
+``cam``: camera optical frame (x right, y down, z forward). ``base``: vehicle body
+(x forward, y left, z up). ``odom``: odometry world frame. ``grid``: voxel-grid frame,
+the axes of ``cam`` (optionally levelled).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .se3 import inv_T
+
+__all__ = ["R_BASE_CAM_OPTICAL", "T_cam_from_base_pose", "relative_T_cami_cam0"]
+
+# Rotation of an optical frame mounted looking along base +x with no pitch/roll:
+# optical z = base x, optical x = base -y, optical y = base -z (columns = optical axes in base).
+R_BASE_CAM_OPTICAL = np.array([[0.0, 0.0, 1.0], [-1.0, 0.0, 0.0], [0.0, -1.0, 0.0]])
+
+
+def T_cam_from_base_pose(T_odom_base: np.ndarray, T_base_cam: np.ndarray) -> np.ndarray:
+    """Camera pose ``T_odom_cam = T_odom_base @ T_base_cam`` (4, 4)."""
+    return np.asarray(T_odom_base, dtype=np.float64) @ np.asarray(T_base_cam, dtype=np.float64)
+
+
+def relative_T_cami_cam0(T_odom_cam0: np.ndarray, T_odom_cami: np.ndarray) -> np.ndarray:
+    """``T_cami_cam0 = inv(T_odom_cami) @ T_odom_cam0``: carries frame-0 camera points into frame i."""
+    return inv_T(T_odom_cami) @ np.asarray(T_odom_cam0, dtype=np.float64)
