@@ -1,0 +1,135 @@
+"""The image encoder: torchvision backbone + FPN neck + multi-scale fusion (reference 2.1-2.2).
+
+Usable on its own (the self-supervised depth network reuses it)::
+
+    enc = build_encoder(load_profile("lite"))          # or an EncoderConfig
+    feat_fused, feat_wide = enc(image)                   # image: (B, 3, H, W) float RGB in [0, 1]
+    taps = enc.backbone_taps(image)                      # {2: ..., 4: ..., 8: ..., 16: ..., 32: ...}
+
+Input convention: RGB, float in [0, 1]; the ImageNet normalisation happens inside
+(:attr:`Encoder.mean`, :attr:`Encoder.std` buffers), so callers never normalise.
+H and W should be multiples of 32; other sizes work (feature maps are ceil(H / 8)).
+Weights: the backbone keeps torchvision's init (Kaiming), the neck and fusion get Kaiming-He
+init; ``backbone_weights`` loads a local torchvision state dict. Nothing is ever downloaded.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import torch
+from torch import nn
+
+from ..errors import InputError
+from .config import BACKBONES, EncoderConfig, ModelConfig
+from .fusion import FPNNeck, MultiScaleFusion
+from .layers import kaiming_init
+
+__all__ = ["IMAGENET_MEAN", "IMAGENET_STD", "Encoder", "build_encoder", "build_backbone", "load_backbone_weights"]
+
+IMAGENET_MEAN = (0.485, 0.456, 0.406)
+IMAGENET_STD = (0.229, 0.224, 0.225)
+
+
+def build_backbone(name: str) -> nn.Sequential:
+    """The torchvision ``features`` of ``name``, truncated after the stride-32 tap, random init."""
+    import torchvision.models as tvm
+
+    if name not in BACKBONES:
+        raise ValueError(f"unknown backbone {name!r}; expected one of {sorted(BACKBONES)}")
+    model = getattr(tvm, name)(weights=None)
+    last = BACKBONES[name][0][-1]
+    return nn.Sequential(*list(model.features.children())[: last + 1])
+
+
+def load_backbone_weights(features: nn.Sequential, path: str | Path) -> None:
+    """Load a local torchvision state dict (whole model or ``features`` only) into ``features``.
+
+    Keys may carry a ``features.`` prefix; keys of dropped layers (the last 1x1 conv,
+    classifier) are ignored. Raises InputError naming the file when it is missing, not a
+    state dict, or lacks weights the truncated backbone needs.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise InputError(f"backbone_weights {path}: file not found")
+    try:
+        state = torch.load(path, map_location="cpu", weights_only=True)
+    except Exception as exc:  # torch raises several types for bad files
+        raise InputError(f"backbone_weights {path}: not a torch state dict ({str(exc).splitlines()[0]})") from None
+    if isinstance(state, dict) and "state_dict" in state and isinstance(state["state_dict"], dict):
+        state = state["state_dict"]
+    if not isinstance(state, dict):
+        raise InputError(f"backbone_weights {path}: expected a state dict, got {type(state).__name__}")
+    own = features.state_dict()
+    picked = {}
+    for key, value in state.items():
+        k = key[len("features."):] if key.startswith("features.") else key
+        if k in own:
+            picked[k] = value
+    missing = sorted(set(own) - set(picked))
+    if missing:
+        raise InputError(f"backbone_weights {path}: {len(missing)} backbone weights missing (first: {missing[0]}); "
+                         "is it a torchvision state dict of the configured backbone?")
+    for k, v in picked.items():
+        if tuple(v.shape) != tuple(own[k].shape):
+            raise InputError(f"backbone_weights {path}: {k} has shape {tuple(v.shape)}, expected {tuple(own[k].shape)}")
+    features.load_state_dict(picked, strict=True)
+
+
+class Encoder(nn.Module):
+    """Backbone + neck + fusion: ``(B, 3, H, W)`` [0, 1] RGB -> ``(feat_fused, feat_wide)`` at stride 8.
+
+    Attributes:
+        out_channels: channels of ``feat_fused`` (C).
+        wide_channels: channels of ``feat_wide`` (C2 = 4 x fusion_channels).
+        tap_channels: backbone channels at strides 2, 4, 8, 16, 32.
+        stride: 8.
+    """
+
+    stride = 8
+
+    def __init__(self, cfg: EncoderConfig) -> None:
+        super().__init__()
+        self.cfg = cfg
+        self.tap_indices, self.tap_channels = BACKBONES[cfg.backbone]
+        self.backbone = build_backbone(cfg.backbone)
+        if cfg.backbone_weights:
+            load_backbone_weights(self.backbone, cfg.backbone_weights)
+        self.neck = FPNNeck(tuple(self.tap_channels[2:]), cfg.neck_channels)
+        self.fusion = MultiScaleFusion(cfg.neck_channels, cfg.fusion_channels, cfg.out_channels, cfg.use_dpc)
+        kaiming_init(self.neck)
+        kaiming_init(self.fusion)
+        self.out_channels = cfg.out_channels
+        self.wide_channels = cfg.wide_channels
+        self.register_buffer("mean", torch.tensor(IMAGENET_MEAN).view(1, 3, 1, 1), persistent=False)
+        self.register_buffer("std", torch.tensor(IMAGENET_STD).view(1, 3, 1, 1), persistent=False)
+
+    def normalise(self, image: torch.Tensor) -> torch.Tensor:
+        """ImageNet normalisation of ``(B, 3, H, W)`` RGB in [0, 1]."""
+        return (image - self.mean) / self.std
+
+    def backbone_taps(self, image: torch.Tensor) -> dict[int, torch.Tensor]:
+        """Backbone features by stride ``{2, 4, 8, 16, 32}`` of ``(B, 3, H, W)`` [0, 1] RGB."""
+        x = self.normalise(image)
+        taps: dict[int, torch.Tensor] = {}
+        strides = (2, 4, 8, 16, 32)
+        j = 0
+        for i, layer in enumerate(self.backbone):
+            x = layer(x)
+            if i == self.tap_indices[j]:
+                taps[strides[j]] = x
+                j += 1
+        return taps
+
+    def forward(self, image: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """``image (B, 3, H, W)`` -> ``(feat_fused (B, C, H/8, W/8), feat_wide (B, C2, H/8, W/8))``."""
+        taps = self.backbone_taps(image)
+        levels = self.neck(taps[8], taps[16], taps[32])
+        return self.fusion(levels)
+
+
+def build_encoder(cfg: EncoderConfig | ModelConfig) -> Encoder:
+    """The encoder of a profile (a :class:`ModelConfig` or its :class:`EncoderConfig`)."""
+    if isinstance(cfg, ModelConfig):
+        cfg = cfg.encoder
+    return Encoder(cfg)
