@@ -1,0 +1,132 @@
+"""File formats of the extract directory (DESIGN.md section 4), each written atomically.
+
+Every writer encodes in memory, writes a temporary sibling and renames it into place, so a
+file that exists is complete (a crash or a full disk leaves at most a ``*.tmp`` behind).
+
+* RGB: 8-bit PNG, RGB order on disk as PNG stores it (cv2 is handed BGR).
+* FV labels, BEV maps: 8-bit single-channel PNG of class ids, 255 = ignore/unknown; BEV maps in
+  the picture view (forward up, left on the left).
+* depth GT: 16-bit PNG, millimetres, 0 = no depth (values beyond 65.535 m are stored as 0).
+* depth predictions: ``.npy`` float16 metres.
+"""
+
+from __future__ import annotations
+
+import io
+import json
+import os
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+__all__ = [
+    "atomic_write_bytes",
+    "atomic_write_json",
+    "write_rgb_png",
+    "read_rgb_png",
+    "write_label_png",
+    "read_label_png",
+    "depth_m_to_mm16",
+    "write_depth_png",
+    "read_depth_png",
+    "write_depth_npy",
+    "read_depth_npy",
+    "DEPTH_PNG_MAX_M",
+]
+
+DEPTH_PNG_MAX_M = 65.535
+
+
+def atomic_write_bytes(path: Path, data: bytes) -> None:
+    """Write ``data`` to ``path`` via a temporary sibling and a rename."""
+    path = Path(path)
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    try:
+        with open(tmp, "wb") as f:
+            f.write(data)
+        os.replace(tmp, path)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
+
+
+def atomic_write_json(path: Path, obj, indent: int | None = 1) -> None:
+    """JSON file written atomically."""
+    atomic_write_bytes(Path(path), (json.dumps(obj, indent=indent) + "\n").encode())
+
+
+def _encode_png(arr: np.ndarray, level: int) -> bytes:
+    ok, buf = cv2.imencode(".png", arr, [cv2.IMWRITE_PNG_COMPRESSION, int(level)])
+    if not ok:
+        raise OSError("PNG encoding failed")
+    return buf.tobytes()
+
+
+def _read(path: Path, flags: int) -> np.ndarray:
+    data = np.fromfile(str(path), dtype=np.uint8)
+    img = cv2.imdecode(data, flags) if data.size else None
+    if img is None:
+        raise OSError(f"{path}: not a readable PNG")
+    return img
+
+
+def write_rgb_png(path: Path, rgb: np.ndarray, level: int = 1) -> None:
+    """RGB (H, W, 3) uint8 -> PNG."""
+    if rgb.ndim != 3 or rgb.shape[2] != 3 or rgb.dtype != np.uint8:
+        raise ValueError(f"{path}: expected (H, W, 3) uint8 RGB, got {rgb.shape} {rgb.dtype}")
+    atomic_write_bytes(path, _encode_png(np.ascontiguousarray(rgb[:, :, ::-1]), level))
+
+
+def read_rgb_png(path: Path) -> np.ndarray:
+    """PNG -> RGB (H, W, 3) uint8."""
+    return np.ascontiguousarray(_read(path, cv2.IMREAD_COLOR)[:, :, ::-1])
+
+
+def write_label_png(path: Path, labels: np.ndarray, level: int = 1) -> None:
+    """Class ids (H, W) uint8 -> 8-bit grey PNG."""
+    if labels.ndim != 2 or labels.dtype != np.uint8:
+        raise ValueError(f"{path}: expected (H, W) uint8 ids, got {labels.shape} {labels.dtype}")
+    atomic_write_bytes(path, _encode_png(np.ascontiguousarray(labels), level))
+
+
+def read_label_png(path: Path) -> np.ndarray:
+    """8-bit PNG -> (H, W) uint8."""
+    img = _read(path, cv2.IMREAD_UNCHANGED)
+    if img.ndim != 2 or img.dtype != np.uint8:
+        raise OSError(f"{path}: expected a single-channel 8-bit PNG, got {img.shape} {img.dtype}")
+    return img
+
+
+def depth_m_to_mm16(depth_m: np.ndarray) -> np.ndarray:
+    """Metres (H, W) float -> uint16 millimetres; NaN/Inf, <= 0 and > 65.535 m become 0 (none)."""
+    d = np.asarray(depth_m, dtype=np.float64)
+    ok = np.isfinite(d) & (d > 0) & (d <= DEPTH_PNG_MAX_M)
+    return np.where(ok, np.rint(np.where(ok, d, 0) * 1000.0), 0).astype(np.uint16)
+
+
+def write_depth_png(path: Path, depth_m: np.ndarray, level: int = 1) -> None:
+    """Depth (H, W) metres -> 16-bit PNG of millimetres (0 = none)."""
+    if np.asarray(depth_m).ndim != 2:
+        raise ValueError(f"{path}: expected (H, W) depth, got {np.asarray(depth_m).shape}")
+    atomic_write_bytes(path, _encode_png(depth_m_to_mm16(depth_m), level))
+
+
+def read_depth_png(path: Path) -> np.ndarray:
+    """16-bit PNG of millimetres -> (H, W) float32 metres (0 = none)."""
+    img = _read(path, cv2.IMREAD_UNCHANGED)
+    if img.ndim != 2 or img.dtype != np.uint16:
+        raise OSError(f"{path}: expected a single-channel 16-bit PNG, got {img.shape} {img.dtype}")
+    return img.astype(np.float32) / 1000.0
+
+
+def write_depth_npy(path: Path, depth_m: np.ndarray) -> None:
+    """Depth (H, W) metres -> ``.npy`` float16."""
+    buf = io.BytesIO()
+    np.save(buf, np.asarray(depth_m, dtype=np.float16), allow_pickle=False)
+    atomic_write_bytes(path, buf.getvalue())
+
+
+def read_depth_npy(path: Path) -> np.ndarray:
+    """``.npy`` depth -> (H, W) float32 metres."""
+    return np.load(str(path), allow_pickle=False).astype(np.float32)
