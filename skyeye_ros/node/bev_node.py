@@ -1,0 +1,321 @@
+"""The ``skyeye_bev`` lifecycle node: camera image + CameraInfo in, BEV semantic map out.
+
+Lifecycle (ros-conventions.md section 3.6):
+
+* ``on_configure``: read and validate the parameters, load the model with
+  :class:`~skyeye_core.export.runtime.OnnxBevModel` (a missing or non-SkyEye model fails the
+  transition with a clear error), create the publishers.
+* ``on_activate``: subscribe (best effort, depth 1, QoS overrides), start the worker thread and
+  the diagnostics timer. ``on_deactivate`` undoes this; ``on_cleanup`` drops model and publishers.
+
+Threading (section 3.5): the subscription callbacks only convert the message and put the newest
+frame into a :class:`~skyeye_ros.node.slot.LatestSlot` (a frame still waiting there is dropped
+as stale and counted); one :class:`~skyeye_ros.node.slot.Worker` thread matches the CameraInfo,
+resizes, runs the model and publishes. Every output carries the input image's stamp.
+"""
+
+from __future__ import annotations
+
+import time
+from typing import Optional
+
+from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.qos_overriding_options import QoSOverridingOptions
+
+from skyeye_core.errors import InputError
+from skyeye_core.geometry import make_K
+
+from .diagnostics import NodeStats, diagnostic_array
+from .grid_publish import GridEncoder
+from .inputs import Frame, frame_from_compressed, frame_from_image, intrinsics_from_camera_info
+from .params import PARAM_SPECS, NodeParams, declare_parameters, params_from_values, validate_parameter
+from .preprocess import aspect_mismatch, prepare_input
+from .rejects import FrameRejected, RejectLog
+from .slot import LatestSlot, Worker
+from .sync import CameraIntrinsics, InfoCache
+
+__all__ = ["SkyEyeBevNode", "SENSOR_QOS", "GRID_QOS", "COLOR_QOS"]
+
+NODE_NAME = "skyeye_bev"
+IMAGE_TOPIC = "image"
+COMPRESSED_TOPIC = "image/compressed"
+INFO_TOPIC = "camera_info"
+SEMANTIC_TOPIC = "bev/semantic_grid"
+OCCUPANCY_TOPIC = "bev/occupancy_grid"
+COLOR_TOPIC = "bev/color"
+DIAGNOSTICS_TOPIC = "/diagnostics"
+
+# Inputs: best effort, depth 1, so stale frames are dropped in DDS and never queue.
+SENSOR_QOS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.BEST_EFFORT,
+    durability=DurabilityPolicy.VOLATILE,
+)
+# Maps: reliable + transient_local, depth 1 (REP-2003; RViz Map display and nav2 subscribe so).
+GRID_QOS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.TRANSIENT_LOCAL,
+)
+# Colour picture: reliable (matches reliable and best-effort subscribers), volatile.
+COLOR_QOS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.VOLATILE,
+)
+DIAGNOSTICS_QOS = QoSProfile(depth=10)
+
+_SUCCESS = TransitionCallbackReturn.SUCCESS
+_FAILURE = TransitionCallbackReturn.FAILURE
+
+
+class SkyEyeBevNode(LifecycleNode):
+    """BEV semantic mapping from one camera (see the module docstring and docs/node.md).
+
+    Raises:
+        InputError: a parameter given at start-up has the wrong type or is out of range.
+    """
+
+    def __init__(self, node_name: str = NODE_NAME, **kwargs) -> None:
+        super().__init__(node_name, **kwargs)
+        declare_parameters(self)
+        self.add_on_set_parameters_callback(self._on_set_parameters)
+        self.stats = NodeStats()
+        self.params: Optional[NodeParams] = None
+        self.model = None
+        self._encoder: Optional[GridEncoder] = None
+        self._slot: LatestSlot[Frame] = LatestSlot()
+        self._cache = InfoCache(maxlen=10, topic=self.resolve_topic_name(INFO_TOPIC))
+        self._rejects = RejectLog(self.get_logger().error, period_s=5.0)
+        self._worker: Optional[Worker] = None
+        self._pubs: dict = {}
+        self._subs: list = []
+        self._diag_timer = None
+        self._last_stamp = None
+        self._warned: set = set()
+
+    # ---- parameters ----------------------------------------------------------------
+    @property
+    def autostart(self) -> bool:
+        return bool(self.get_parameter("autostart").value)
+
+    def _on_set_parameters(self, changes):
+        from rcl_interfaces.msg import SetParametersResult
+
+        for p in changes:
+            reason = validate_parameter(p.name, p.value)
+            if reason:
+                return SetParametersResult(successful=False, reason=reason)
+        return SetParametersResult(successful=True, reason="applied at the next configure")
+
+    # ---- lifecycle -----------------------------------------------------------------
+    def start(self) -> bool:
+        """Configure then activate (what ``autostart`` does); False with the error logged if either fails."""
+        if self.trigger_configure() != _SUCCESS:
+            self.get_logger().error("configure failed: the node stays unconfigured and publishes nothing")
+            return False
+        if self.trigger_activate() != _SUCCESS:
+            self.get_logger().error("activate failed: the node stays inactive and publishes nothing")
+            return False
+        return True
+
+    def on_configure(self, state: LifecycleState) -> TransitionCallbackReturn:
+        from diagnostic_msgs.msg import DiagnosticArray
+        from nav_msgs.msg import OccupancyGrid
+        from sensor_msgs.msg import Image
+
+        from skyeye_core.export.runtime import OnnxBevModel
+
+        try:
+            params = params_from_values({s.name: self.get_parameter(s.name).value for s in PARAM_SPECS})
+            model = OnnxBevModel(params.model, num_threads=params.num_threads, prefer_gpu=params.prefer_gpu)
+            encoder = GridEncoder(model.metadata, params)
+        except InputError as exc:
+            self.get_logger().error(f"cannot configure: {exc}")
+            return _FAILURE
+        except Exception as exc:  # noqa: BLE001 - rclpy would swallow it silently
+            self.get_logger().error(f"cannot configure: unexpected {type(exc).__name__}: {exc}")
+            return _FAILURE
+        self.params, self.model, self._encoder = params, model, encoder
+        qos_opts = QoSOverridingOptions.with_default_policies
+        self._pubs["semantic"] = self.create_lifecycle_publisher(
+            OccupancyGrid, SEMANTIC_TOPIC, GRID_QOS, qos_overriding_options=qos_opts())
+        self._pubs["occupancy"] = self.create_lifecycle_publisher(
+            OccupancyGrid, OCCUPANCY_TOPIC, GRID_QOS, qos_overriding_options=qos_opts())
+        if params.publish_color:
+            self._pubs["color"] = self.create_lifecycle_publisher(
+                Image, COLOR_TOPIC, COLOR_QOS, qos_overriding_options=qos_opts())
+        self._pubs["diagnostics"] = self.create_lifecycle_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC, DIAGNOSTICS_QOS)
+        self.stats.reset()
+        md = model.metadata
+        self.get_logger().info(
+            f"model {params.model}: profile {md.profile}, input {md.image_wh[0]}x{md.image_wh[1]}, "
+            f"BEV {md.grid.bev_shape_zx[0]}x{md.grid.bev_shape_zx[1]} cells of {md.grid.bev_cell_m:.4f} m, "
+            f"{len(md.class_names)} classes, provider {model.provider}; output frame "
+            f"{params.grid_frame or '<image optical frame>'}"
+        )
+        return super().on_configure(state)
+
+    def on_activate(self, state: LifecycleState) -> TransitionCallbackReturn:
+        from sensor_msgs.msg import CameraInfo, CompressedImage, Image
+
+        ret = super().on_activate(state)  # enables the lifecycle publishers first
+        if ret != _SUCCESS:
+            return ret
+        p = self.params
+        qos_opts = QoSOverridingOptions.with_default_policies
+        if p.image_transport == "compressed":
+            topic = self.resolve_topic_name(COMPRESSED_TOPIC)
+            self._subs.append(self.create_subscription(
+                CompressedImage, COMPRESSED_TOPIC, lambda m: self._on_image(m, topic, frame_from_compressed),
+                SENSOR_QOS, qos_overriding_options=qos_opts()))
+        else:
+            topic = self.resolve_topic_name(IMAGE_TOPIC)
+            self._subs.append(self.create_subscription(
+                Image, IMAGE_TOPIC, lambda m: self._on_image(m, topic, frame_from_image),
+                SENSOR_QOS, qos_overriding_options=qos_opts()))
+        if p.intrinsics_source == "camera_info":
+            self._subs.append(self.create_subscription(
+                CameraInfo, INFO_TOPIC, self._on_camera_info, SENSOR_QOS, qos_overriding_options=qos_opts()))
+        self._worker = Worker(self._slot, self._process, self._on_worker_error)
+        self._worker.start()
+        self._diag_timer = self.create_timer(p.diagnostics_period_s, self._publish_diagnostics)
+        self.get_logger().info(f"active: subscribed to {topic}"
+                               + (f" and {self._cache_topic}" if p.intrinsics_source == "camera_info" else ""))
+        return _SUCCESS
+
+    @property
+    def _cache_topic(self) -> str:
+        return self.resolve_topic_name(INFO_TOPIC)
+
+    def on_deactivate(self, state: LifecycleState) -> TransitionCallbackReturn:
+        self._stop_streaming()
+        return super().on_deactivate(state)
+
+    def on_cleanup(self, state: LifecycleState) -> TransitionCallbackReturn:
+        self._release()
+        return super().on_cleanup(state)
+
+    def on_shutdown(self, state: LifecycleState) -> TransitionCallbackReturn:
+        self._stop_streaming()
+        self._release()
+        return super().on_shutdown(state)
+
+    def on_error(self, state: LifecycleState) -> TransitionCallbackReturn:
+        self._stop_streaming()
+        self._release()
+        return _SUCCESS
+
+    def destroy_node(self) -> None:
+        self._stop_streaming()
+        super().destroy_node()
+
+    def _stop_streaming(self) -> None:
+        for sub in self._subs:
+            self.destroy_subscription(sub)
+        self._subs.clear()
+        if self._diag_timer is not None:
+            self.destroy_timer(self._diag_timer)
+            self._diag_timer = None
+        if self._worker is not None:
+            if not self._worker.stop(timeout_s=10.0):
+                self.get_logger().warning("worker thread did not stop within 10 s")
+            self._worker = None
+        self._slot.clear()
+        self._cache.clear()
+
+    def _release(self) -> None:
+        for pub in self._pubs.values():
+            self.destroy_lifecycle_publisher(pub)
+        self._pubs.clear()
+        self.model = None
+        self._encoder = None
+
+    # ---- callbacks (executor thread): convert and hand over, nothing else -----------
+    def _on_image(self, msg, topic: str, to_frame) -> None:
+        self.stats.frame_received()
+        try:
+            frame = to_frame(msg, topic)
+        except FrameRejected as exc:
+            self._reject(exc.reason, str(exc))
+            return
+        except Exception as exc:  # noqa: BLE001
+            self._reject("internal", f"{topic}: {type(exc).__name__}: {exc}")
+            return
+        if self._slot.put(frame):
+            self.stats.frame_dropped()
+
+    def _on_camera_info(self, msg) -> None:
+        self._cache.add(intrinsics_from_camera_info(msg, rectified=self.params.rectified))
+
+    # ---- worker thread --------------------------------------------------------------
+    def _process(self, frame: Frame) -> None:
+        t_start = time.perf_counter()
+        try:
+            intr = self._intrinsics_for(frame)
+            md = self.model.metadata
+            h, w = frame.rgb.shape[:2]
+            if aspect_mismatch((w, h), md.image_wh):
+                self._warn_once(("aspect", w, h), f"image {w}x{h} has another aspect ratio than the model input "
+                                                  f"{md.image_wh[0]}x{md.image_wh[1]}; it is stretched to fit")
+            rgb, K = prepare_input(frame.rgb, intr.K, md.image_wh)
+            t_model = time.perf_counter()
+            try:
+                result = self.model.run(rgb, K)
+            except Exception as exc:  # noqa: BLE001
+                raise FrameRejected("inference", f"model run failed: {type(exc).__name__}: {exc}") from None
+            inference_ms = (time.perf_counter() - t_model) * 1e3
+            try:
+                msgs = self._encoder.encode(result.classes, result.confidence, frame.stamp, frame.frame_id)
+            except InputError as exc:
+                raise FrameRejected("inference", str(exc)) from None
+            self._pubs["semantic"].publish(msgs.semantic)
+            self._pubs["occupancy"].publish(msgs.occupancy)
+            if msgs.color is not None:
+                self._pubs["color"].publish(msgs.color)
+        except FrameRejected as exc:
+            self._reject(exc.reason, str(exc))
+            return
+        t_end = time.perf_counter()
+        self._last_stamp = frame.stamp
+        latency_ms = (self.get_clock().now().nanoseconds - frame.stamp_ns) / 1e6
+        overhead_ms = frame.convert_ms + (t_end - t_start) * 1e3 - inference_ms
+        self.stats.frame_published(latency_ms, inference_ms, overhead_ms)
+
+    def _intrinsics_for(self, frame: Frame) -> CameraIntrinsics:
+        p = self.params
+        h, w = frame.rgb.shape[:2]
+        if p.intrinsics_source == "parameters":
+            return CameraIntrinsics(make_K(p.fx, p.fy, p.cx, p.cy), (w, h), frame.stamp_ns, frame.frame_id)
+        intr = self._cache.lookup(frame.stamp_ns, (w, h), p.info_sync, wait_s=p.info_wait_s)
+        if intr.frame_id != frame.frame_id:
+            self._warn_once(("frame", intr.frame_id, frame.frame_id),
+                            f"{self._cache_topic} frame_id '{intr.frame_id}' differs from the image's "
+                            f"'{frame.frame_id}'; using the image's")
+        return intr
+
+    def _on_worker_error(self, exc: BaseException) -> None:
+        self._reject("internal", f"{type(exc).__name__}: {exc}")
+
+    def _reject(self, reason: str, message: str) -> None:
+        self.stats.frame_rejected(reason, message)
+        self._rejects.report(reason, message)
+
+    def _warn_once(self, key, message: str) -> None:
+        if key not in self._warned:
+            self._warned.add(key)
+            self.get_logger().warning(message)
+
+    # ---- diagnostics (timer, executor thread) ----------------------------------------
+    def _publish_diagnostics(self) -> None:
+        pub = self._pubs.get("diagnostics")
+        if pub is None or self.model is None:
+            return
+        p = self.params
+        snap = self.stats.snapshot(extra={
+            "provider": self.model.provider,
+            "model": p.model,
+            "profile": self.model.metadata.profile,
+            "image_transport": p.image_transport,
+            "info_sync": p.info_sync if p.intrinsics_source == "camera_info" else "parameters",
+        })
+        stamp = self._last_stamp if self._last_stamp is not None else self.get_clock().now().to_msg()
+        pub.publish(diagnostic_array(snap, f"{self.get_name()}: bev inference", self.get_fully_qualified_name(), stamp))

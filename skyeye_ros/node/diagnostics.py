@@ -1,0 +1,148 @@
+"""Counters, rates and latency percentiles of the node, and the ``/diagnostics`` message.
+
+:class:`NodeStats` is plain Python and thread-safe (callbacks and the worker update it);
+:func:`diagnostic_array` turns one :meth:`NodeStats.snapshot` into a
+``diagnostic_msgs/DiagnosticArray`` (ros-conventions.md section 3.6: input rate, output rate,
+frames dropped as stale, frames rejected as bad, p50/p95 latency from stamp to publish, the
+ONNX provider).
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+from collections import Counter, deque
+from typing import Callable, Optional
+
+import numpy as np
+
+from .rejects import REASONS
+
+__all__ = ["NodeStats", "StatsSnapshot", "diagnostic_array"]
+
+
+class StatsSnapshot(dict):
+    """``{key: value}`` of one report (values are numbers or strings), plus ``level`` and ``message``."""
+
+    level: int = 0
+    message: str = ""
+
+
+class NodeStats:
+    """What the node counts. Rates are over the last ``window_s`` seconds.
+
+    Args:
+        window_s: rate window.
+        keep: how many recent latencies the percentiles use.
+        clock: monotonic seconds (injectable for tests).
+    """
+
+    def __init__(self, window_s: float = 5.0, keep: int = 200, clock: Callable[[], float] = time.monotonic) -> None:
+        self._lock = threading.Lock()
+        self._clock = clock
+        self._window_s = float(window_s)
+        self._keep = int(keep)
+        self.reset()
+
+    def reset(self) -> None:
+        with self._lock:
+            self.received = 0
+            self.processed = 0
+            self.dropped = 0
+            self.rejected: Counter = Counter()
+            self.last_rejection = ""
+            self._rejected_at_last_report = 0
+            self._in_times: deque = deque()
+            self._out_times: deque = deque()
+            self._latency_ms: deque = deque(maxlen=self._keep)
+            self._inference_ms: deque = deque(maxlen=self._keep)
+            self._overhead_ms: deque = deque(maxlen=self._keep)
+
+    # ---- updates (any thread) --------------------------------------------------------
+    def frame_received(self) -> None:
+        with self._lock:
+            self.received += 1
+            self._in_times.append(self._clock())
+
+    def frame_dropped(self) -> None:
+        with self._lock:
+            self.dropped += 1
+
+    def frame_rejected(self, reason: str, message: str) -> None:
+        with self._lock:
+            self.rejected[reason] += 1
+            self.last_rejection = f"[{reason}] {message}"
+
+    def frame_published(self, latency_ms: float, inference_ms: float, overhead_ms: float) -> None:
+        with self._lock:
+            self.processed += 1
+            self._out_times.append(self._clock())
+            self._latency_ms.append(float(latency_ms))
+            self._inference_ms.append(float(inference_ms))
+            self._overhead_ms.append(float(overhead_ms))
+
+    # ---- reading ---------------------------------------------------------------------
+    def _rate(self, times: deque, now: float) -> float:
+        while times and now - times[0] > self._window_s:
+            times.popleft()
+        if len(times) < 2:
+            return 0.0
+        span = now - times[0]
+        return (len(times) - 1) / span if span > 0 else 0.0
+
+    @staticmethod
+    def _pct(values: deque, q: float) -> float:
+        return float(np.percentile(np.asarray(values), q)) if values else float("nan")
+
+    def snapshot(self, extra: Optional[dict] = None) -> StatsSnapshot:
+        """Everything for one diagnostics report; also decides its level and message."""
+        now = self._clock()
+        with self._lock:
+            snap = StatsSnapshot()
+            snap["input_rate_hz"] = round(self._rate(self._in_times, now), 2)
+            snap["output_rate_hz"] = round(self._rate(self._out_times, now), 2)
+            snap["frames_received"] = self.received
+            snap["frames_published"] = self.processed
+            snap["frames_dropped_stale"] = self.dropped
+            total_rejected = sum(self.rejected.values())
+            snap["frames_rejected"] = total_rejected
+            for reason in REASONS:
+                snap[f"rejected_{reason}"] = self.rejected.get(reason, 0)
+            snap["latency_p50_ms"] = round(self._pct(self._latency_ms, 50), 2)
+            snap["latency_p95_ms"] = round(self._pct(self._latency_ms, 95), 2)
+            snap["inference_p50_ms"] = round(self._pct(self._inference_ms, 50), 2)
+            snap["node_overhead_p50_ms"] = round(self._pct(self._overhead_ms, 50), 2)
+            snap["last_rejection"] = self.last_rejection
+            new_rejections = total_rejected - self._rejected_at_last_report
+            self._rejected_at_last_report = total_rejected
+            had_input = bool(self._in_times)
+        snap.update(extra or {})
+        if new_rejections:
+            snap.level, snap.message = 1, f"{new_rejections} frame(s) rejected since the last report: {snap['last_rejection']}"
+        elif not had_input:
+            snap.level, snap.message = 1, "no input frames"
+        else:
+            snap.level, snap.message = 0, "ok"
+        return snap
+
+
+def _fmt(value) -> str:
+    if isinstance(value, float):
+        return "nan" if value != value else f"{value:g}"
+    return str(value)
+
+
+def diagnostic_array(snap: StatsSnapshot, name: str, hardware_id: str, stamp) -> "object":
+    """``diagnostic_msgs/DiagnosticArray`` with one status for ``snap`` stamped ``stamp``."""
+    from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+
+    status = DiagnosticStatus(
+        level=bytes([snap.level]),
+        name=name,
+        message=snap.message,
+        hardware_id=hardware_id,
+        values=[KeyValue(key=str(k), value=_fmt(v)) for k, v in snap.items()],
+    )
+    array = DiagnosticArray(status=[status])
+    array.header.stamp = stamp
+    return array

@@ -1,0 +1,133 @@
+"""One BEV result -> the node's output messages (DESIGN.md section 4 encoding).
+
+* ``bev/semantic_grid`` (nav_msgs/OccupancyGrid): data = BEV class id, -1 = unknown (a cell the
+  model marks 255, a class id the metadata does not know, or confidence below
+  ``confidence_threshold``). Not an occupancy probability.
+* ``bev/occupancy_grid``: 0..100 from ``class_costs`` per class id, -1 unknown.
+* ``bev/color`` (rgb8 Image): the picture view (forward up, left on the left), metadata palette,
+  unknown black.
+
+Layout, origin and resolution come from ``skyeye_ros.convert.bev_to_occupancy_fields`` over the
+model metadata's GridSpec; the pose is ``T_frame_cam @ T_cam_occgrid``: with ``grid_frame`` ''
+the frame is the image's optical frame and ``T_frame_cam`` = I, else ``grid_frame`` with
+``T_frame_cam`` from ``camera_to_grid_frame_xyz/rpy``. Every stamp is the input image's.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from skyeye_core.classes import colorize
+from skyeye_core.errors import InputError
+from skyeye_core.export.metadata import ModelMetadata
+from skyeye_core.geometry import make_T, rpy_to_R, tensor_to_picture
+
+from .params import NodeParams
+
+__all__ = ["GridEncoder", "BevMessages", "T_frame_cam_from_params"]
+
+UNKNOWN_ID = 255
+
+
+def T_frame_cam_from_params(params: NodeParams) -> np.ndarray:
+    """Pose (4, 4) of the camera optical frame in the output frame (identity when grid_frame is '')."""
+    if not params.grid_frame:
+        return np.eye(4)
+    return make_T(rpy_to_R(*params.camera_to_grid_frame_rpy), params.camera_to_grid_frame_xyz)
+
+
+@dataclass
+class BevMessages:
+    """The messages of one frame (``color`` is None when publish_color is false)."""
+
+    semantic: object
+    occupancy: object
+    color: object | None
+
+
+class GridEncoder:
+    """Builds the output messages of one frame.
+
+    Args:
+        metadata: the model's metadata (grid, class names, palette, camera height).
+        params: node parameters (class_costs, confidence_threshold, grid_frame, extrinsics).
+    Raises:
+        InputError: ``class_costs`` does not have one entry per model class, or the metadata
+            has more than 127 classes (OccupancyGrid data is int8).
+    """
+
+    def __init__(self, metadata: ModelMetadata, params: NodeParams) -> None:
+        n = len(metadata.class_names)
+        if n > 127:
+            raise InputError(f"model metadata lists {n} classes; the OccupancyGrid encoding allows at most 127")
+        if len(params.class_costs) != n:
+            raise InputError(
+                f"parameter 'class_costs' has {len(params.class_costs)} values but the model has {n} classes "
+                f"{list(metadata.class_names)}; give one cost 0..100 per class"
+            )
+        self.metadata = metadata
+        self.grid = metadata.grid
+        self.threshold = float(params.confidence_threshold)
+        self.grid_frame = params.grid_frame
+        self.camera_height_m = params.camera_height if params.camera_height > 0 else float(metadata.camera_height_m)
+        self.T_frame_cam = T_frame_cam_from_params(params)
+        self.publish_color = bool(params.publish_color)
+        # Lookup tables over every uint8 class id: unknown and unlisted ids -> -1 / black.
+        self._semantic_lut = np.full(256, -1, np.int8)
+        self._semantic_lut[:n] = np.arange(n, dtype=np.int8)
+        self._cost_lut = np.full(256, -1, np.int8)
+        self._cost_lut[:n] = np.asarray(params.class_costs, dtype=np.int8)
+        self._palette = np.asarray(metadata.palette, dtype=np.uint8).reshape(-1, 3)[:n]
+
+    def classes_with_unknown(self, classes_zx: np.ndarray, confidence_zx: np.ndarray) -> np.ndarray:
+        """Class ids uint8 (Z, X) with 255 where confidence < threshold (tensor view)."""
+        classes = np.asarray(classes_zx, dtype=np.uint8)
+        if classes.shape != self.grid.bev_shape_zx:
+            raise InputError(f"model output bev_classes has shape {classes.shape}, metadata grid says {self.grid.bev_shape_zx}")
+        if self.threshold > 0.0:
+            classes = np.where(np.asarray(confidence_zx) < self.threshold, np.uint8(UNKNOWN_ID), classes)
+        return classes
+
+    def frame_id_for(self, image_frame_id: str) -> str:
+        """Output header.frame_id: ``grid_frame`` or the image's optical frame."""
+        return self.grid_frame or image_frame_id
+
+    def encode(self, classes_zx: np.ndarray, confidence_zx: np.ndarray, stamp, image_frame_id: str) -> BevMessages:
+        """Messages for one frame. ``stamp`` is the input image's ``builtin_interfaces/Time``."""
+        from skyeye_ros import convert
+
+        classes = self.classes_with_unknown(classes_zx, confidence_zx)
+        frame_id = self.frame_id_for(image_frame_id)
+        semantic = self._grid_msg(convert, self._semantic_lut[classes], stamp, frame_id)
+        occupancy = self._grid_msg(convert, self._cost_lut[classes], stamp, frame_id)
+        color = None
+        if self.publish_color:
+            from sensor_msgs.msg import Image
+
+            picture = colorize(tensor_to_picture(classes), self._palette)
+            color = Image(**convert.numpy_to_image_fields(picture, "rgb8"))
+            color.header.stamp = stamp
+            color.header.frame_id = frame_id
+        return BevMessages(semantic=semantic, occupancy=occupancy, color=color)
+
+    def _grid_msg(self, convert, bev_zx_int8: np.ndarray, stamp, frame_id: str):
+        from nav_msgs.msg import OccupancyGrid
+
+        f = convert.bev_to_occupancy_fields(bev_zx_int8, self.grid, self.T_frame_cam, self.camera_height_m)
+        msg = OccupancyGrid()
+        msg.header.stamp = stamp
+        msg.header.frame_id = frame_id
+        info = msg.info
+        info.map_load_time = stamp
+        info.resolution = float(f["resolution"])
+        info.width = int(f["width"])
+        info.height = int(f["height"])
+        ox, oy, oz = (float(v) for v in f["origin_xyz"])
+        qx, qy, qz, qw = (float(v) for v in f["origin_quat_xyzw"])
+        info.origin.position.x, info.origin.position.y, info.origin.position.z = ox, oy, oz
+        info.origin.orientation.x, info.origin.orientation.y = qx, qy
+        info.origin.orientation.z, info.origin.orientation.w = qz, qw
+        msg.data = f["data"] if isinstance(f["data"], (bytes, bytearray)) else bytes(f["data"])
+        return msg
