@@ -1,0 +1,253 @@
+"""Plain-Python parts of the node: slot/worker, CameraInfo sync, reject log, parameters,
+preprocessing, statistics, the parameter file and the launch file (no DDS traffic)."""
+
+from __future__ import annotations
+
+import math
+import py_compile
+import threading
+import time
+
+import numpy as np
+import pytest
+import yaml
+
+from skyeye_core.errors import InputError
+from skyeye_core.geometry import R_BASE_CAM_OPTICAL, make_K, project
+from skyeye_ros.node.diagnostics import NodeStats
+from skyeye_ros.node.params import PARAM_SPECS, params_from_values, validate_parameter
+from skyeye_ros.node.preprocess import aspect_mismatch, prepare_input
+from skyeye_ros.node.rejects import FrameRejected, RejectLog
+from skyeye_ros.node.slot import LatestSlot, Worker
+from skyeye_ros.node.sync import CameraIntrinsics, InfoCache
+
+
+def defaults(**over):
+    values = {s.name: s.default for s in PARAM_SPECS}
+    values["model"] = "model.onnx"
+    values.update(over)
+    return values
+
+
+# ---- slot and worker -----------------------------------------------------------------
+def test_slot_keeps_only_the_newest_and_reports_replacements():
+    slot = LatestSlot()
+    assert slot.put(1) is False
+    assert slot.put(2) is True  # 1 was never taken: dropped as stale
+    assert slot.put(3) is True
+    assert slot.take(0.0) == 3
+    assert slot.take(0.01) is None
+    slot.put(4)
+    slot.close()
+    assert slot.take(0.0) is None  # closed: waiters wake up empty-handed
+
+
+def test_worker_survives_a_failing_frame_and_handles_the_next():
+    slot, seen, errors = LatestSlot(), [], []
+    done = threading.Event()
+
+    def handle(item):
+        if item == "bad":
+            raise RuntimeError("boom")
+        seen.append(item)
+        done.set()
+
+    worker = Worker(slot, handle, errors.append)
+    worker.start()
+    slot.put("bad")
+    assert _wait(lambda: errors)
+    slot.put("good")
+    assert done.wait(5.0)
+    assert worker.stop(5.0)
+    assert seen == ["good"] and isinstance(errors[0], RuntimeError)
+
+
+def _wait(pred, timeout_s=5.0):
+    end = time.monotonic() + timeout_s
+    while time.monotonic() < end:
+        if pred():
+            return True
+        time.sleep(0.01)
+    return False
+
+
+# ---- CameraInfo sync -------------------------------------------------------------------
+def _info(stamp_ns, wh=(64, 32), error=None):
+    K = None if error else make_K(50.0, 50.0, 32.0, 16.0)
+    return CameraIntrinsics(K, None if error else wh, stamp_ns, "cam", error=error)
+
+
+def test_exact_sync_matches_the_stamp_and_names_what_is_missing():
+    cache = InfoCache(maxlen=3, topic="/cam/camera_info")
+    for s in (10, 20, 30):
+        cache.add(_info(s))
+    assert cache.lookup(20, (64, 32), "exact").stamp_ns == 20
+    with pytest.raises(FrameRejected) as exc:
+        cache.lookup(25, (64, 32), "exact")
+    assert exc.value.reason == "no_camera_info" and "/cam/camera_info" in str(exc.value)
+    cache.add(_info(40))  # evicts 10 (maxlen 3)
+    with pytest.raises(FrameRejected):
+        cache.lookup(10, (64, 32), "exact")
+
+
+def test_latest_sync_falls_back_to_the_newest_of_the_same_size():
+    cache = InfoCache()
+    with pytest.raises(FrameRejected) as exc:
+        cache.lookup(5, (64, 32), "latest")
+    assert exc.value.reason == "no_camera_info"
+    cache.add(_info(10))
+    cache.add(_info(20))
+    assert cache.lookup(99, (64, 32), "latest").stamp_ns == 20
+    with pytest.raises(FrameRejected) as exc:
+        cache.lookup(99, (640, 480), "latest")
+    assert exc.value.reason == "size_mismatch" and "640x480" in str(exc.value) and "64x32" in str(exc.value)
+
+
+def test_unusable_info_rejects_its_image_with_the_reason():
+    cache = InfoCache()
+    cache.add(_info(10, error="K[0] is 0: uncalibrated camera"))
+    with pytest.raises(FrameRejected) as exc:
+        cache.lookup(10, (64, 32), "exact")
+    assert exc.value.reason == "camera_info" and "uncalibrated" in str(exc.value)
+
+
+def test_exact_sync_waits_for_an_info_that_arrives_after_the_image():
+    cache = InfoCache()
+    threading.Timer(0.05, lambda: cache.add(_info(7))).start()
+    assert cache.lookup(7, (64, 32), "exact", wait_s=5.0).stamp_ns == 7
+
+
+# ---- reject log --------------------------------------------------------------------------
+def test_reject_log_throttles_per_reason_and_counts_suppressed_lines():
+    now = [0.0]
+    lines = []
+    log = RejectLog(lines.append, period_s=5.0, clock=lambda: now[0])
+    assert log.report("image", "bad encoding")
+    assert not log.report("image", "bad encoding")
+    assert log.report("no_camera_info", "none yet")  # another reason is not held back
+    now[0] = 6.0
+    assert log.report("image", "bad encoding")
+    assert len(lines) == 3 and "[image]" in lines[0] and "1 more" in lines[2]
+
+
+def test_frame_rejected_is_an_input_error_with_a_known_reason():
+    assert isinstance(FrameRejected("image", "x"), InputError)
+    with pytest.raises(ValueError):
+        FrameRejected("nonsense", "x")
+
+
+# ---- parameters ------------------------------------------------------------------------------
+def test_defaults_validate_and_build_frozen_params():
+    p = params_from_values(defaults())
+    assert p.image_transport == "raw" and p.info_sync == "exact" and p.grid_frame == ""
+    assert p.class_costs == (0, 50, 100, 60, 100, 100, 100, 100)
+    with pytest.raises(Exception):
+        p.model = "other.onnx"  # frozen
+
+
+@pytest.mark.parametrize(
+    "name, value, words",
+    [
+        ("image_transport", "theora", "not one of"),
+        ("info_sync", "nearest", "not one of"),
+        ("confidence_threshold", 1.5, "<= 1.0"),
+        ("camera_height", -1.0, ">= 0.0"),
+        ("class_costs", [0, 50, 101, 60, 100, 100, 100, 100], "[0, 100]"),
+        ("camera_to_grid_frame_xyz", [0.0, 1.0], "expected 3 values"),
+        ("num_threads", -2, ">= 0"),
+    ],
+)
+def test_bad_parameter_values_are_named(name, value, words):
+    reason = validate_parameter(name, value)
+    assert reason and name in reason and words in reason
+    with pytest.raises(InputError, match=name):
+        params_from_values(defaults(**{name: value}))
+
+
+def test_model_is_required_and_parameter_intrinsics_need_focal_lengths():
+    with pytest.raises(InputError, match="'model' is required"):
+        params_from_values(defaults(model=""))
+    with pytest.raises(InputError, match="fx"):
+        params_from_values(defaults(intrinsics_source="parameters"))
+    p = params_from_values(defaults(intrinsics_source="parameters", fx=500.0, fy=500.0, cx=320.0, cy=240.0))
+    assert p.fx == 500.0
+
+
+def test_parameter_file_lists_every_parameter_with_its_default(repo_root):
+    data = yaml.safe_load((repo_root / "msg_configs" / "skyeye_bev.yaml").read_text())
+    params = data["skyeye_bev"]["ros__parameters"]
+    assert set(params) == {s.name for s in PARAM_SPECS}
+    for spec in PARAM_SPECS:
+        value = params[spec.name]
+        if isinstance(spec.default, float):
+            assert isinstance(value, float) and value == pytest.approx(spec.default), spec.name
+        elif isinstance(spec.default, list):
+            assert value == pytest.approx(spec.default), spec.name
+            assert type(value[0]) is type(spec.default[0]), spec.name  # ROS typing: 0 vs 0.0 matters
+        else:
+            assert value == spec.default and type(value) is type(spec.default), spec.name
+
+
+def test_default_extrinsics_are_a_level_camera_looking_along_body_x():
+    from skyeye_core.geometry import rpy_to_R
+
+    rpy = next(s.default for s in PARAM_SPECS if s.name == "camera_to_grid_frame_rpy")
+    np.testing.assert_allclose(rpy_to_R(*rpy), R_BASE_CAM_OPTICAL, atol=1e-12)
+
+
+def test_every_parameter_has_a_description():
+    for spec in PARAM_SPECS:
+        assert len(spec.description) > 20, spec.name
+
+
+# ---- preprocessing -----------------------------------------------------------------------------
+def test_resize_rescales_intrinsics_so_a_point_keeps_its_place():
+    K = make_K(800.0, 800.0, 639.5, 359.5)
+    rgb = np.zeros((720, 1280, 3), np.uint8)
+    p_cam = np.array([[2.0, 1.0, 10.0]])
+    uv_big, _ = project(K, p_cam)
+    u, v = int(round(uv_big[0, 0])), int(round(uv_big[0, 1]))
+    rgb[v - 8:v + 8, u - 8:u + 8] = 255  # a bright square where the point projects
+    small, K_small = prepare_input(rgb, K, (640, 360))
+    assert small.shape == (360, 640, 3) and small.flags["C_CONTIGUOUS"]
+    uv_small, _ = project(K_small, p_cam)
+    assert uv_small[0] == pytest.approx(((uv_big[0] + 0.5) * 0.5 - 0.5))
+    us, vs = int(round(uv_small[0, 0])), int(round(uv_small[0, 1]))
+    assert small[vs, us].min() == 255  # the square is still where the rescaled K projects it
+
+
+def test_no_resize_when_the_size_already_matches():
+    rgb = np.zeros((32, 64, 3), np.uint8)
+    K = make_K(50.0, 50.0, 32.0, 16.0)
+    out, K2 = prepare_input(rgb, K, (64, 32))
+    assert out.shape == rgb.shape and np.array_equal(K2, K)
+    assert not aspect_mismatch((1280, 720), (640, 360)) and aspect_mismatch((1280, 720), (704, 192))
+
+
+# ---- statistics -------------------------------------------------------------------------------
+def test_stats_rates_percentiles_and_level():
+    now = [0.0]
+    stats = NodeStats(window_s=5.0, clock=lambda: now[0])
+    snap = stats.snapshot()
+    assert snap.level == 1 and "no input" in snap.message
+    for i in range(11):  # 10 Hz for 1 s
+        now[0] = i * 0.1
+        stats.frame_received()
+        stats.frame_published(latency_ms=float(10 * (i + 1)), inference_ms=5.0, overhead_ms=1.0)
+    stats.frame_dropped()
+    snap = stats.snapshot()
+    assert snap["input_rate_hz"] == pytest.approx(10.0) and snap["output_rate_hz"] == pytest.approx(10.0)
+    assert snap["latency_p50_ms"] == pytest.approx(60.0) and snap["frames_dropped_stale"] == 1
+    assert snap.level == 0
+    stats.frame_rejected("image", "/cam/image: unsupported encoding 'bayer_rggb8'")
+    snap = stats.snapshot()
+    assert snap.level == 1 and snap["rejected_image"] == 1 and "bayer_rggb8" in snap.message
+    assert stats.snapshot().level == 0  # only new rejections warn
+    now[0] = 100.0
+    assert stats.snapshot()["input_rate_hz"] == 0.0 and not math.isnan(stats.snapshot()["latency_p50_ms"])
+
+
+# ---- launch file ---------------------------------------------------------------------------------
+def test_launch_file_byte_compiles(repo_root, tmp_path):
+    # launch/launch_ros are apt-only: the file can only be compiled here, not run.
+    py_compile.compile(str(repo_root / "launch" / "skyeye_bev.launch.py"), cfile=str(tmp_path / "l.pyc"), doraise=True)
