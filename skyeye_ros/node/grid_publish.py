@@ -24,6 +24,8 @@ from skyeye_core.errors import InputError
 from skyeye_core.export.metadata import ModelMetadata
 from skyeye_core.geometry import make_T, rpy_to_R, tensor_to_picture
 
+from skyeye_ros import convert
+
 from .params import NodeParams
 
 __all__ = ["GridEncoder", "BevMessages", "T_frame_cam_from_params"]
@@ -96,38 +98,26 @@ class GridEncoder:
 
     def encode(self, classes_zx: np.ndarray, confidence_zx: np.ndarray, stamp, image_frame_id: str) -> BevMessages:
         """Messages for one frame. ``stamp`` is the input image's ``builtin_interfaces/Time``."""
-        from skyeye_ros import convert
-
         classes = self.classes_with_unknown(classes_zx, confidence_zx)
         frame_id = self.frame_id_for(image_frame_id)
-        semantic = self._grid_msg(convert, self._semantic_lut[classes], stamp, frame_id)
-        occupancy = self._grid_msg(convert, self._cost_lut[classes], stamp, frame_id)
+        semantic = self._grid_msg(self._semantic_lut[classes], stamp, frame_id)
+        occupancy = self._grid_msg(self._cost_lut[classes], stamp, frame_id)
         color = None
         if self.publish_color:
             from sensor_msgs.msg import Image
 
             picture = colorize(tensor_to_picture(classes), self._palette)
-            color = Image(**convert.numpy_to_image_fields(picture, "rgb8"))
+            color = convert.fill_image_msg(Image(), convert.numpy_to_image_fields(picture, "rgb8"))
             color.header.stamp = stamp
             color.header.frame_id = frame_id
         return BevMessages(semantic=semantic, occupancy=occupancy, color=color)
 
-    def _grid_msg(self, convert, bev_zx_int8: np.ndarray, stamp, frame_id: str):
+    def _grid_msg(self, bev_zx_int8: np.ndarray, stamp, frame_id: str):
         from nav_msgs.msg import OccupancyGrid
 
-        f = convert.bev_to_occupancy_fields(bev_zx_int8, self.grid, self.T_frame_cam, self.camera_height_m)
-        msg = OccupancyGrid()
+        fields = convert.bev_to_occupancy_fields(bev_zx_int8, self.grid, self.T_frame_cam, self.camera_height_m)
+        msg = convert.fill_occupancy_msg(OccupancyGrid(), fields)
         msg.header.stamp = stamp
         msg.header.frame_id = frame_id
-        info = msg.info
-        info.map_load_time = stamp
-        info.resolution = float(f["resolution"])
-        info.width = int(f["width"])
-        info.height = int(f["height"])
-        ox, oy, oz = (float(v) for v in f["origin_xyz"])
-        qx, qy, qz, qw = (float(v) for v in f["origin_quat_xyzw"])
-        info.origin.position.x, info.origin.position.y, info.origin.position.z = ox, oy, oz
-        info.origin.orientation.x, info.origin.orientation.y = qx, qy
-        info.origin.orientation.z, info.origin.orientation.w = qz, qw
-        msg.data = f["data"] if isinstance(f["data"], (bytes, bytearray)) else bytes(f["data"])
+        msg.info.map_load_time = stamp
         return msg

@@ -13,10 +13,13 @@ from typing import Any
 
 import numpy as np
 
+from skyeye_ros import convert
+from skyeye_ros.convert import stamp_to_ns
+
 from .rejects import FrameRejected
 from .sync import CameraIntrinsics
 
-__all__ = ["Frame", "stamp_to_ns", "frame_from_image", "frame_from_compressed", "intrinsics_from_camera_info"]
+__all__ = ["Frame", "frame_from_image", "frame_from_compressed", "intrinsics_from_camera_info"]
 
 
 @dataclass(frozen=True)
@@ -38,9 +41,6 @@ class Frame:
     convert_ms: float
 
 
-def stamp_to_ns(stamp: Any) -> int:
-    """``builtin_interfaces/Time`` -> integer nanoseconds."""
-    return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
 
 
 def _check_frame_id(msg: Any, topic: str) -> str:
@@ -53,8 +53,6 @@ def _check_frame_id(msg: Any, topic: str) -> str:
 
 def frame_from_image(msg: Any, topic: str) -> Frame:
     """``sensor_msgs/Image`` (rgb8, bgr8, rgba8, bgra8, mono8) -> :class:`Frame`."""
-    from skyeye_ros import convert
-
     t0 = time.perf_counter()
     frame_id = _check_frame_id(msg, topic)
     try:
@@ -67,8 +65,6 @@ def frame_from_image(msg: Any, topic: str) -> Frame:
 def frame_from_compressed(msg: Any, topic: str) -> Frame:
     """``sensor_msgs/CompressedImage`` (jpeg/png, colour or mono8) -> :class:`Frame`."""
     import cv2
-
-    from skyeye_ros import convert
 
     t0 = time.perf_counter()
     frame_id = _check_frame_id(msg, topic)
@@ -86,8 +82,6 @@ def frame_from_compressed(msg: Any, topic: str) -> Frame:
 
 def intrinsics_from_camera_info(msg: Any, rectified: bool) -> CameraIntrinsics:
     """``sensor_msgs/CameraInfo`` -> cache entry; an unusable one carries its ``error`` instead of K."""
-    from skyeye_ros import convert
-
     stamp_ns = stamp_to_ns(msg.header.stamp)
     try:
         K, wh = convert.camera_info_to_K(msg, rectified=rectified)

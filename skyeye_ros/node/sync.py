@@ -92,7 +92,7 @@ class InfoCache:
                 self._cond.wait_for(lambda: stamp_ns in self._entries, timeout=wait_s)
                 entry = self._entries.get(stamp_ns)
                 if entry is None:
-                    have = ", ".join(_fmt_stamp(s) for s in list(self._entries)[-3:]) or "none received yet"
+                    have = ", ".join(_fmt_stamp(s) for s in sorted(self._entries)[-3:]) or "none received yet"
                     raise FrameRejected(
                         "no_camera_info",
                         f"no {self._topic} with the image stamp {_fmt_stamp(stamp_ns)} "
