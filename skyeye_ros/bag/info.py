@@ -2,7 +2,7 @@
 
 One pass over the raw messages (no deserialisation except the first and last message of each
 topic), so it is cheap even for long bags. Stamps and rates come from ``header.stamp`` where the
-message type has a header, else from the bag's log time (``stamp_source`` says which).
+message type has a header (for TFMessage, the first transform's), else from the bag's log time (``stamp_source`` says which).
 """
 
 from __future__ import annotations
@@ -22,6 +22,9 @@ def _stamp(reader: BagReader, topic: str, msgtype: str, raw: bytes, log_ns: int)
     msg = reader.deserialize(raw, msgtype, topic)
     if getattr(msg, "header", None) is not None:
         return header_stamp_ns(msg), "header", msg
+    transforms = getattr(msg, "transforms", None)  # tf2_msgs/TFMessage: the first transform's stamp
+    if transforms:
+        return header_stamp_ns(transforms[0]), "header", msg
     return log_ns, "log", msg
 
 
