@@ -1,0 +1,126 @@
+"""Step 2, accumulate: per-frame voxel downsampling and the union of the window's clouds in the t0 camera.
+
+Each source frame is lifted once and downsampled to one point per (voxel, class) in its own camera frame, so a
+window's cloud holds at most ``frames x voxels-in-view`` points whatever the image size (the memory bound).
+The cloud is then carried into t0 with ``T_cam0_cami = inv(T_odom_cam0) @ T_odom_cami``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..geometry import inv_T
+from .lift import ground_filter_mask, lift_labels
+
+__all__ = ["FrameCloud", "voxel_downsample", "frame_cloud", "accumulate", "T_cam0_cami"]
+
+
+@dataclass(frozen=True)
+class FrameCloud:
+    """Semantic cloud of one frame in its own camera optical frame.
+
+    Attributes:
+        points: (N, 3) float32 metres.
+        bev_ids: (N,) uint8 BEV class ids.
+        counts: (N,) int32 lifted pixels merged into each point.
+    """
+
+    points: np.ndarray
+    bev_ids: np.ndarray
+    counts: np.ndarray
+
+    def __len__(self) -> int:
+        return len(self.points)
+
+    @property
+    def nbytes(self) -> int:
+        return self.points.nbytes + self.bev_ids.nbytes + self.counts.nbytes
+
+
+def voxel_downsample(
+    points: np.ndarray, bev_ids: np.ndarray, voxel_m: float, counts: np.ndarray | None = None
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """One point per occupied (voxel, class): the first point of each, with summed counts.
+
+    Args:
+        points: (N, 3) metres; bev_ids: (N,) uint8; counts: (N,) weights (default 1 each).
+    Returns:
+        ``(points (M, 3) float32, bev_ids (M,) uint8, counts (M,) int32)``, M <= N, sorted by voxel key.
+    """
+    n = len(points)
+    if n == 0:
+        return points.reshape(0, 3).astype(np.float32), bev_ids[:0].astype(np.uint8), np.zeros(0, np.int32)
+    q = np.floor(points / voxel_m).astype(np.int64)
+    q -= q.min(axis=0)
+    span = q.max(axis=0) + 1
+    if float(span[0]) * float(span[1]) * float(span[2]) * 256 >= 2**62:
+        raise ValueError(f"voxel_downsample: extent {span} voxels of {voxel_m} m is too large")
+    key = ((q[:, 0] * span[1] + q[:, 1]) * span[2] + q[:, 2]) * 256 + bev_ids.astype(np.int64)
+    order = np.argsort(key, kind="stable")
+    ks = key[order]
+    first = np.ones(n, dtype=bool)
+    first[1:] = ks[1:] != ks[:-1]
+    starts = np.flatnonzero(first)
+    idx = order[starts]
+    w = np.ones(n, dtype=np.int64) if counts is None else np.asarray(counts, dtype=np.int64)
+    summed = np.add.reduceat(w[order], starts)
+    return points[idx].astype(np.float32, copy=False), bev_ids[idx].astype(np.uint8), summed.astype(np.int32)
+
+
+def frame_cloud(
+    fv_labels: np.ndarray,
+    depth_m: np.ndarray,
+    K: np.ndarray,
+    *,
+    voxel_m: float,
+    min_depth_m: float = 0.1,
+    max_depth_m: float = 40.0,
+    pixel_stride: int = 1,
+    ground_filter: bool = True,
+    ground_tolerance_m: float = 0.5,
+    ground_tile_m: float = 2.0,
+    ground_bin_m: float = 0.1,
+) -> FrameCloud:
+    """Lift, ground-filter and voxel-downsample one frame (see :func:`lift_labels`, :func:`ground_filter_mask`)."""
+    pts, ids = lift_labels(
+        fv_labels, depth_m, K, min_depth_m=min_depth_m, max_depth_m=max_depth_m, pixel_stride=pixel_stride
+    )
+    if ground_filter and len(pts):
+        keep = ground_filter_mask(pts, ids, tolerance_m=ground_tolerance_m, tile_m=ground_tile_m, bin_m=ground_bin_m)
+        pts, ids = pts[keep], ids[keep]
+    p, i, c = voxel_downsample(pts, ids, voxel_m)
+    return FrameCloud(p, i, c)
+
+
+def T_cam0_cami(T_odom_cam0: np.ndarray, T_odom_cami: np.ndarray) -> np.ndarray:
+    """(4, 4) transform carrying frame-i camera points into the t0 camera frame."""
+    return inv_T(T_odom_cam0) @ np.asarray(T_odom_cami, dtype=np.float64)
+
+
+def accumulate(clouds: list[FrameCloud], T_cam0_list: list[np.ndarray]) -> FrameCloud:
+    """Union of ``clouds`` carried into t0 by ``T_cam0_list[k]`` (each (4, 4) ``T_cam0_cami``).
+
+    Returns a :class:`FrameCloud` in the t0 camera frame (float32 points).
+    """
+    if len(clouds) != len(T_cam0_list):
+        raise ValueError(f"accumulate: {len(clouds)} clouds but {len(T_cam0_list)} transforms")
+    total = sum(len(c) for c in clouds)
+    pts = np.empty((total, 3), dtype=np.float32)
+    ids = np.empty(total, dtype=np.uint8)
+    cnt = np.empty(total, dtype=np.int32)
+    o = 0
+    for c, T in zip(clouds, T_cam0_list):
+        n = len(c)
+        if n == 0:
+            continue
+        T = np.asarray(T, dtype=np.float64)
+        R = T[:3, :3].astype(np.float32)
+        t = T[:3, 3].astype(np.float32)
+        np.matmul(c.points, R.T, out=pts[o : o + n])
+        pts[o : o + n] += t
+        ids[o : o + n] = c.bev_ids
+        cnt[o : o + n] = c.counts
+        o += n
+    return FrameCloud(pts, ids, cnt)

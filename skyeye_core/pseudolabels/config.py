@@ -1,0 +1,185 @@
+"""Every parameter of the pseudolabel generator (skyeye-reference.md section 7.2 table), one frozen dataclass.
+
+Load with :func:`load_pseudolabel_config` (YAML, unknown keys and impossible values are errors) or use the
+defaults. The shipped profile ``skyeye_core/profiles/pseudolabels.yaml`` spells out every default.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from ..classes import BEV_CLASSES, BEV_DYNAMIC, BEV_STATIC
+from ..config import ConfigError, config_from_dict, load_config
+
+__all__ = [
+    "DynamicClassConfig",
+    "DynamicConfig",
+    "PseudolabelConfig",
+    "load_pseudolabel_config",
+    "default_profile_path",
+    "STATIC_NAMES",
+    "DYNAMIC_NAMES",
+]
+
+STATIC_NAMES: tuple[str, ...] = tuple(BEV_CLASSES[i] for i in BEV_STATIC)
+DYNAMIC_NAMES: tuple[str, ...] = tuple(BEV_CLASSES[i] for i in BEV_DYNAMIC)
+LIFT_MODES = ("depth", "ipm")
+DYNAMIC_MODES = ("box", "cluster", "points")
+
+
+def _range_ok(r: tuple[float, float]) -> bool:
+    return len(r) == 2 and all(math.isfinite(v) for v in r) and 0 < r[0] <= r[1]
+
+
+@dataclass(frozen=True)
+class DynamicClassConfig:
+    """Clustering and box parameters of one dynamic class.
+
+    Attributes:
+        eps_m: DBSCAN neighbourhood radius, metres.
+        min_samples: DBSCAN core-point count (counts original points: voxel weights are used).
+        min_cluster_points: clusters with fewer points (after voxel downsampling) are dropped.
+        length_m: (min, max) box length prior, metres (along the heading).
+        width_m: (min, max) box width prior, metres.
+    """
+
+    eps_m: float = 0.5
+    min_samples: int = 10
+    min_cluster_points: int = 20
+    length_m: tuple[float, float] = (3.5, 5.5)
+    width_m: tuple[float, float] = (1.5, 2.2)
+
+    def __post_init__(self) -> None:
+        if not (self.eps_m > 0 and math.isfinite(self.eps_m)):
+            raise ValueError(f"eps_m must be > 0, got {self.eps_m}")
+        if self.min_samples < 1 or self.min_cluster_points < 1:
+            raise ValueError("min_samples and min_cluster_points must be >= 1")
+        for name in ("length_m", "width_m"):
+            if not _range_ok(getattr(self, name)):
+                raise ValueError(f"{name} must be (min, max) with 0 < min <= max, got {getattr(self, name)}")
+
+
+@dataclass(frozen=True)
+class DynamicConfig:
+    """Per-class parameters of the four dynamic BEV classes (reference table defaults)."""
+
+    person: DynamicClassConfig = DynamicClassConfig(0.3, 5, 8, (0.4, 1.0), (0.4, 1.0))
+    two_wheeler: DynamicClassConfig = DynamicClassConfig(0.3, 5, 20, (1.5, 2.2), (0.5, 1.0))
+    car: DynamicClassConfig = DynamicClassConfig(0.5, 10, 20, (3.5, 5.5), (1.5, 2.2))
+    truck: DynamicClassConfig = DynamicClassConfig(0.5, 10, 20, (5.0, 12.0), (2.0, 3.0))
+
+    def for_bev_id(self, bev_id: int) -> DynamicClassConfig:
+        return getattr(self, BEV_CLASSES[bev_id])
+
+
+@dataclass(frozen=True)
+class PseudolabelConfig:
+    """All knobs of the generator. Distances in metres, counts in points/frames/cells.
+
+    Window: every labelled frame from ``t0 - window_past`` to ``t0 + window_future`` (frame indices, same scene).
+    ``accumulate=False`` uses t0 alone (Table 3 "no accumulation"); ``lift="ipm"`` replaces depth by the
+    flat-ground intersection (Table 3 "IPM instead of depth"); ``dynamic_mode`` is ``box`` (full method),
+    ``cluster`` (DBSCAN, cluster cells without boxes) or ``points`` (no clustering, no box).
+    """
+
+    # window / ablations
+    window_past: int = 5
+    window_future: int = 30
+    accumulate: bool = True
+    lift: str = "depth"
+    dynamic_mode: str = "box"
+    # lifting
+    min_depth_m: float = 0.1
+    max_depth_m: float = 40.0
+    pixel_stride: int = 1
+    voxel_m: float | None = None  # per-frame voxel downsampling; None = the grid's BEV cell edge
+    ipm_camera_height_m: float | None = None  # None = height of the camera above base_link (z of T_base_cam)
+    # ground / height filter for flat classes (road, sidewalk, terrain)
+    ground_filter: bool = True
+    ground_tolerance_m: float = 0.5
+    ground_tile_m: float = 2.0
+    ground_bin_m: float = 0.1
+    # dynamic consistency with the t0 FV labels
+    dynamic_consistency: bool = True
+    depth_consistency_rel: float | None = None  # e.g. 0.1: also require |z - D0(u, v)| < 10 % of D0
+    # static densification
+    static_priority: tuple[str, ...] = ("building", "sidewalk", "terrain", "road")  # tie-break, highest first
+    closing_kernel_cells: int = 5
+    closing_iterations: int = 2
+    min_votes: int = 1
+    fov_mask: bool = True
+    # instances and boxes
+    cluster_voxel_m: float = 0.1
+    cluster_in_3d: bool = True
+    dynamic: DynamicConfig = field(default_factory=DynamicConfig)
+    ransac_iterations: int = 200
+    ransac_min_points: int = 5
+    ransac_inlier_m: float = 0.15
+    ransac_seed: int = 0
+    grow_away_from_camera: bool = True
+    # outputs
+    vis_every: int = 25  # side-by-side picture every N-th written frame; 0 = none
+
+    def __post_init__(self) -> None:  # noqa: C901 - a flat list of checks reads best
+        def bad(msg: str) -> None:
+            raise ValueError(msg)
+
+        if self.window_past < 0 or self.window_future < 0:
+            bad(f"window_past/window_future must be >= 0, got {self.window_past}/{self.window_future}")
+        if self.lift not in LIFT_MODES:
+            bad(f"lift must be one of {LIFT_MODES}, got {self.lift!r}")
+        if self.dynamic_mode not in DYNAMIC_MODES:
+            bad(f"dynamic_mode must be one of {DYNAMIC_MODES}, got {self.dynamic_mode!r}")
+        if not (0 <= self.min_depth_m < self.max_depth_m and math.isfinite(self.max_depth_m)):
+            bad(f"need 0 <= min_depth_m < max_depth_m < inf, got {self.min_depth_m}, {self.max_depth_m}")
+        if self.pixel_stride < 1:
+            bad(f"pixel_stride must be >= 1, got {self.pixel_stride}")
+        for name in ("voxel_m", "ipm_camera_height_m", "depth_consistency_rel"):
+            v = getattr(self, name)
+            if v is not None and not (v > 0 and math.isfinite(v)):
+                bad(f"{name} must be > 0 (or null), got {v}")
+        for name in ("ground_tolerance_m", "ground_tile_m", "ground_bin_m", "cluster_voxel_m", "ransac_inlier_m"):
+            v = getattr(self, name)
+            if not (v > 0 and math.isfinite(v)):
+                bad(f"{name} must be > 0, got {v}")
+        if sorted(self.static_priority) != sorted(STATIC_NAMES):
+            bad(f"static_priority must order exactly {STATIC_NAMES}, got {self.static_priority}")
+        if self.closing_kernel_cells < 1 or self.closing_iterations < 0:
+            bad("closing_kernel_cells must be >= 1 and closing_iterations >= 0")
+        if self.min_votes < 1:
+            bad(f"min_votes must be >= 1, got {self.min_votes}")
+        if self.ransac_iterations < 1 or self.ransac_min_points < 5:
+            bad("ransac_iterations must be >= 1 and ransac_min_points >= 5 (a conic needs 5 points)")
+        if self.vis_every < 0:
+            bad(f"vis_every must be >= 0, got {self.vis_every}")
+
+    @property
+    def static_priority_ids(self) -> tuple[int, ...]:
+        """BEV ids of the static classes, highest priority first."""
+        return tuple(BEV_CLASSES.index(n) for n in self.static_priority)
+
+    def voxel_for(self, bev_cell_m: float) -> float:
+        """Per-frame downsampling voxel edge for a grid with BEV cells of ``bev_cell_m``."""
+        return self.voxel_m if self.voxel_m is not None else float(bev_cell_m)
+
+
+def default_profile_path() -> Path:
+    """The shipped profile (every default written out)."""
+    return Path(__file__).resolve().parents[1] / "profiles" / "pseudolabels.yaml"
+
+
+def load_pseudolabel_config(path: str | Path | None = None, overrides: dict | None = None) -> PseudolabelConfig:
+    """Config from YAML (``None`` = defaults), then ``overrides`` (dict); errors name the file and key."""
+    cfg = PseudolabelConfig() if path is None else load_config(PseudolabelConfig, path)
+    if overrides:
+        from ..config import config_to_dict
+
+        d = config_to_dict(cfg)
+        for k, v in overrides.items():
+            if k not in d:
+                raise ConfigError(f"pseudolabel config override: unknown key {k!r}")
+            d[k] = v
+        cfg = config_from_dict(PseudolabelConfig, d, "pseudolabel config override")
+    return cfg

@@ -1,0 +1,197 @@
+"""One window -> one pseudolabel (skyeye-reference.md section 7.2), and the directory-level entry point.
+
+:func:`pseudolabel_window` is pure: the t0 FV label, the window's lifted clouds (:class:`FrameCloud`, one per
+source frame, each in its own camera frame) and their poses relative to t0 in, a ``(Z, X)`` uint8 BEV map in the
+tensor view out (BEV ids, 255 = no label). :func:`pseudolabel` runs it over an extract directory
+(:mod:`skyeye_core.pseudolabels.runner`).
+"""
+
+from __future__ import annotations
+
+import time
+from collections import OrderedDict
+from dataclasses import dataclass, field
+from typing import Callable
+
+import numpy as np
+
+from ..classes import BEV_STATIC, IGNORE_ID, bev_id
+from ..geometry import GridSpec, bev_fov_mask
+from .accumulate import FrameCloud, accumulate, frame_cloud
+from .boxes import Box, box_from_cluster, rasterise_boxes
+from .config import PseudolabelConfig
+from .densify import bev_cells, close_fill, majority_labels, vote_counts
+from .dynamic_filter import dynamic_consistency_mask
+from .ellipse import fit_ellipse_ransac
+from .instances import cluster_points
+from .merge import DYNAMIC_PAINT_ORDER, merge_layers, paint_point_cells
+
+__all__ = ["WindowResult", "pseudolabel_window", "lift_frame", "FrameCloudCache", "pseudolabel"]
+
+
+@dataclass(frozen=True)
+class WindowResult:
+    """Output of one window.
+
+    Attributes:
+        bev_zx: (Z, X) uint8 pseudolabel, tensor view (z = 0 nearest), BEV ids, 255 = no label.
+        boxes: the dynamic boxes painted (grid-frame ground coordinates).
+        stats: counts (points, clusters, ...) and per-step seconds.
+    """
+
+    bev_zx: np.ndarray
+    boxes: tuple[Box, ...] = ()
+    stats: dict = field(default_factory=dict)
+
+
+def lift_frame(fv_labels: np.ndarray, depth_m: np.ndarray, K: np.ndarray, grid: GridSpec, cfg: PseudolabelConfig) -> FrameCloud:
+    """Steps 1-2 for one source frame with ``cfg``'s lifting parameters (see :func:`frame_cloud`)."""
+    return frame_cloud(
+        fv_labels, depth_m, K,
+        voxel_m=cfg.voxel_for(grid.bev_cell_m),
+        min_depth_m=cfg.min_depth_m,
+        max_depth_m=cfg.max_depth_m,
+        pixel_stride=cfg.pixel_stride,
+        ground_filter=cfg.ground_filter,
+        ground_tolerance_m=cfg.ground_tolerance_m,
+        ground_tile_m=cfg.ground_tile_m,
+        ground_bin_m=cfg.ground_bin_m,
+    )
+
+
+class FrameCloudCache:
+    """Least-recently-used cache of lifted frames (windows of consecutive t0 share most of their frames).
+
+    Args:
+        loader: frame index -> FrameCloud, or None when the frame has no depth.
+        capacity: frames kept (a window's size is enough for in-order processing).
+    """
+
+    def __init__(self, loader: Callable[[int], FrameCloud | None], capacity: int = 40):
+        self.loader = loader
+        self.capacity = max(1, int(capacity))
+        self._d: OrderedDict[int, FrameCloud | None] = OrderedDict()
+        self.lift_s = 0.0
+        self.lifted = 0
+
+    def get(self, index: int) -> FrameCloud | None:
+        if index in self._d:
+            self._d.move_to_end(index)
+            return self._d[index]
+        t = time.perf_counter()
+        cloud = self.loader(index)
+        self.lift_s += time.perf_counter() - t
+        self.lifted += 1
+        self._d[index] = cloud
+        while len(self._d) > self.capacity:
+            self._d.popitem(last=False)
+        return cloud
+
+    @property
+    def nbytes(self) -> int:
+        return sum(c.nbytes for c in self._d.values() if c is not None)
+
+
+def _dynamic_layer(points: np.ndarray, ids: np.ndarray, grid: GridSpec, cfg: PseudolabelConfig,
+                   camera_xz: tuple[float, float], stats: dict) -> tuple[np.ndarray, list[Box]]:
+    """Steps 5-6: (Z, X) uint8 layer of the dynamic classes (255 elsewhere) and the boxes painted."""
+    layer = np.full(grid.bev_shape_zx, IGNORE_ID, dtype=np.uint8)
+    boxes: list[Box] = []
+    rng = np.random.default_rng(cfg.ransac_seed)
+    k, it = cfg.closing_kernel_cells, cfg.closing_iterations
+    for name in DYNAMIC_PAINT_ORDER:
+        cid = bev_id(name)
+        pts = points[ids == cid]
+        if len(pts):
+            pts = pts[bev_cells(pts, grid)[1]]
+        if len(pts) == 0:
+            continue
+        if cfg.dynamic_mode == "points":
+            paint_point_cells(layer, pts, cid, grid, k, it)
+            continue
+        pc = cfg.dynamic.for_bev_id(cid)
+        clusters = cluster_points(pts, eps_m=pc.eps_m, min_samples=pc.min_samples, min_cluster_points=pc.min_cluster_points,
+                                  voxel_m=cfg.cluster_voxel_m, in_3d=cfg.cluster_in_3d)
+        stats[f"clusters_{name}"] = len(clusters)
+        class_boxes = []
+        for c in clusters:
+            if cfg.dynamic_mode == "cluster":
+                paint_point_cells(layer, c, cid, grid, k, it)
+                continue
+            xz = np.unique(np.round(c[:, [0, 2]] / cfg.cluster_voxel_m).astype(np.int64), axis=0) * cfg.cluster_voxel_m
+            e = fit_ellipse_ransac(xz, iterations=cfg.ransac_iterations, inlier_m=cfg.ransac_inlier_m,
+                                   min_points=cfg.ransac_min_points, max_semi_axis=pc.length_m[1], rng=rng)
+            class_boxes.append(box_from_cluster(xz, e, cid, pc.length_m, pc.width_m, camera_xz=camera_xz,
+                                                grow_away=cfg.grow_away_from_camera))
+        rasterise_boxes(class_boxes, grid, layer)
+        boxes.extend(class_boxes)
+    return layer, boxes
+
+
+def pseudolabel_window(
+    fv_labels0: np.ndarray,
+    K: np.ndarray,
+    grid: GridSpec,
+    cfg: PseudolabelConfig,
+    clouds: list[FrameCloud],
+    T_cam0_list: list[np.ndarray],
+    *,
+    depth0_m: np.ndarray | None = None,
+    T_grid_cam: np.ndarray | None = None,
+    fov_mask_zx: np.ndarray | None = None,
+) -> WindowResult:
+    """Steps 2-7 for target frame t0.
+
+    Args:
+        fv_labels0: (H, W) uint8 FV label of t0 (255 = unlabelled); its size is the image size of ``K``.
+        K: (3, 3) intrinsics.
+        grid: output grid (BEV shape ``grid.bev_shape_zx``).
+        cfg: parameters (``accumulate``/``dynamic_mode`` select the Table 3 ablations; the caller passes only the
+            t0 cloud when ``accumulate`` is False).
+        clouds: lifted source frames (:func:`lift_frame`), each in its own camera frame.
+        T_cam0_list: (4, 4) ``T_cam0_cami`` per cloud.
+        depth0_m: (H, W) t0 depth, only for ``cfg.depth_consistency_rel``.
+        T_grid_cam: (4, 4) t0 camera -> grid frame (None = identity: grid axes = camera axes).
+        fov_mask_zx: (Z, X) bool cells to keep; None = ``bev_fov_mask`` when ``cfg.fov_mask``.
+    """
+    t_start = time.perf_counter()
+    stats: dict = {}
+    cloud = accumulate(clouds, T_cam0_list)
+    stats["points_accumulated"] = len(cloud)
+    stats["cloud_bytes"] = cloud.nbytes
+    pts, ids = cloud.points, cloud.bev_ids
+    t1 = time.perf_counter()
+    if cfg.dynamic_consistency:
+        keep = dynamic_consistency_mask(pts, ids, fv_labels0, K, depth0_m=depth0_m, depth_rel=cfg.depth_consistency_rel)
+        stats["dynamic_points_rejected"] = int((~keep).sum())
+        pts, ids = pts[keep], ids[keep]
+    if T_grid_cam is not None:
+        T = np.asarray(T_grid_cam, dtype=np.float64)
+        pts = (pts @ T[:3, :3].T.astype(np.float32)) + T[:3, 3].astype(np.float32)
+        camera_xz = (float(T[0, 3]), float(T[2, 3]))
+    else:
+        camera_xz = (0.0, 0.0)
+    t2 = time.perf_counter()
+    votes = vote_counts(pts, ids, grid, BEV_STATIC)
+    static = majority_labels(votes, BEV_STATIC, cfg.static_priority_ids, cfg.min_votes)
+    stats["static_cells_observed"] = int((static != IGNORE_ID).sum())
+    static = close_fill(static, cfg.static_priority_ids, cfg.closing_kernel_cells, cfg.closing_iterations)
+    t3 = time.perf_counter()
+    dynamic, boxes = _dynamic_layer(pts, ids, grid, cfg, camera_xz, stats)
+    t4 = time.perf_counter()
+    if fov_mask_zx is None and cfg.fov_mask:
+        h, w = fv_labels0.shape
+        fov_mask_zx = bev_fov_mask(grid, K, (w, h))
+    out = merge_layers(static, dynamic, fov_mask_zx)
+    t5 = time.perf_counter()
+    stats["boxes"] = len(boxes)
+    stats["seconds"] = {"accumulate": t1 - t_start, "dynamic_filter": t2 - t1, "static": t3 - t2,
+                        "instances_boxes": t4 - t3, "merge": t5 - t4, "window": t5 - t_start}
+    return WindowResult(out, tuple(boxes), stats)
+
+
+def pseudolabel(extract_dir, depth: str = "pred", config=None, workers: int = 1, shard=None, **kwargs) -> dict:
+    """Pseudolabels for every labelled frame of an extract; returns the report (see :mod:`.runner`)."""
+    from .runner import run_pseudolabel
+
+    return run_pseudolabel(extract_dir, depth=depth, config=config, workers=workers, shard=shard, **kwargs)

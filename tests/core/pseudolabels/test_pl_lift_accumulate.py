@@ -1,0 +1,99 @@
+"""Lifting, ground filter, voxel downsampling, accumulation and IPM: known-answer tests."""
+
+import numpy as np
+import pytest
+
+from skyeye_core.classes import BEV_STATIC, bev_id, fv_id
+from skyeye_core.geometry import PAPER_GRID, make_K, make_T, rpy_to_R
+from skyeye_core.pseudolabels.accumulate import FrameCloud, T_cam0_cami, accumulate, frame_cloud, voxel_downsample
+from skyeye_core.pseudolabels.densify import vote_counts
+from skyeye_core.pseudolabels.ipm import ipm_depth_map
+from skyeye_core.pseudolabels.lift import ground_filter_mask, lift_labels
+
+K = make_K(100.0, 100.0, 50.0, 25.0)  # image 100 x 50
+
+
+def one_pixel(u, v, depth, fv):
+    lab = np.full((50, 100), 255, np.uint8)
+    d = np.zeros((50, 100), np.float32)
+    lab[v, u] = fv
+    d[v, u] = depth
+    return lab, d
+
+
+def test_lifted_pixel_with_known_depth_lands_in_expected_bev_cell():
+    lab, d = one_pixel(60, 35, 10.0, fv_id("road"))
+    pts, ids = lift_labels(lab, d, K)
+    # (u - cx) / fx * z = 1 m right, (v - cy) / fy * z = 1 m down, 10 m ahead
+    assert pts.tolist() == [[pytest.approx(1.0), pytest.approx(1.0), pytest.approx(10.0)]]
+    assert ids.tolist() == [bev_id("road")]
+    votes = vote_counts(pts, ids, PAPER_GRID, BEV_STATIC)
+    # x = 1 m is 29.571 m from the left edge: column floor(29.571 / 0.074405) = 397; z = 10 m: row 134
+    assert votes.sum() == 1 and votes[BEV_STATIC.index(bev_id("road")), 134, 397] == 1
+
+
+def test_sky_vegetation_unlabelled_and_far_pixels_are_dropped():
+    lab = np.full((50, 100), fv_id("car"), np.uint8)
+    lab[0, :] = fv_id("sky")
+    lab[1, :] = fv_id("vegetation")
+    lab[2, :] = 255
+    d = np.full((50, 100), 10.0, np.float32)
+    d[3, :] = 45.0  # beyond the per-source max depth
+    d[4, :] = 0.0  # no depth
+    pts, ids = lift_labels(lab, d, K, max_depth_m=40.0)
+    assert len(pts) == 45 * 100 and set(ids.tolist()) == {bev_id("car")}
+    pts2, _ = lift_labels(lab, d, K, pixel_stride=2)
+    assert len(pts2) == 22 * 50  # rows 0, 2, 4 dropped of 25 strided rows; 50 strided columns
+
+
+def test_ground_filter_drops_flat_points_off_the_local_ground():
+    rng = np.random.default_rng(0)
+    ground = np.c_[rng.uniform(-5, 5, 500), np.full(500, 1.55), rng.uniform(5, 15, 500)]
+    stray = np.array([[0.5, -0.5, 10.0], [1.0, 1.0, 8.0], [2.0, 1.55 + 0.3, 6.0]])  # 2.05 m up, 0.55 m up, 0.3 m down
+    wall = np.array([[0.5, -0.5, 10.0]])
+    pts = np.r_[ground, stray, wall].astype(np.float32)
+    ids = np.r_[np.full(503, bev_id("road")), [bev_id("building")]].astype(np.uint8)
+    keep = ground_filter_mask(pts, ids, tolerance_m=0.5)
+    assert keep[:500].all()
+    assert keep[500:503].tolist() == [False, False, True]
+    assert keep[503]  # buildings are not flat: always kept
+
+
+def test_voxel_downsample_keeps_one_point_per_voxel_and_class():
+    pts = np.array([[0.01, 0, 0], [0.02, 0, 0], [0.02, 0, 0], [0.3, 0, 0]], np.float32)
+    ids = np.array([0, 0, 1, 0], np.uint8)
+    p, i, c = voxel_downsample(pts, ids, 0.1)
+    assert len(p) == 3
+    assert sorted(zip(i.tolist(), c.tolist(), np.round(p[:, 0].astype(float), 2).tolist())) == [(0, 1, 0.3), (0, 2, 0.01), (1, 1, 0.02)]
+
+
+def test_accumulate_carries_points_of_a_later_frame_into_t0():
+    # frame i is 2 m ahead of t0 along the optical axis and yawed 90 deg (looking right)
+    T_odom_cam0 = make_T(np.eye(3), [5.0, 0.0, 0.0])
+    R = rpy_to_R(0.0, np.pi / 2, 0.0)  # rotation about optical y (down): camera z -> world x
+    T_odom_cami = make_T(R, [5.0, 0.0, 2.0])
+    c = FrameCloud(np.array([[0.0, 0.0, 3.0]], np.float32), np.array([2], np.uint8), np.array([1], np.int32))
+    out = accumulate([c], [T_cam0_cami(T_odom_cam0, T_odom_cami)])
+    # 3 m along frame i's optical axis = world +x 3 m from (5, 0, 2) -> t0 camera (3, 0, 2)
+    assert out.points[0] == pytest.approx([3.0, 0.0, 2.0], abs=1e-5)
+    assert out.bev_ids.tolist() == [2]
+
+
+def test_frame_cloud_is_bounded_by_the_voxel_grid():
+    lab = np.full((50, 100), fv_id("road"), np.uint8)
+    d = np.full((50, 100), 5.0, np.float32)  # 5000 pixels of a wall at 5 m: x in [-2.5, 2.45], y in [-1.25, 1.2]
+    fc = frame_cloud(lab, d, K, voxel_m=0.5, ground_filter=False)
+    assert len(fc) == 10 * 6 and fc.counts.sum() == 5000  # 10 x 6 voxels of 0.5 m
+
+
+def test_ipm_depth_of_a_pixel_below_the_horizon():
+    # camera 1.5 m above the ground looking along base +x, no pitch: T_base_cam = [R_base_cam_optical | (0, 0, 1.5)]
+    from skyeye_core.geometry import R_BASE_CAM_OPTICAL
+
+    T_base_cam = make_T(R_BASE_CAM_OPTICAL, [0.0, 0.0, 1.5])
+    d = ipm_depth_map(K, (100, 50), T_base_cam)
+    # pixel row v = 35 looks 0.1 rad-ish down: ground at z = fy * h / (v - cy) = 100 * 1.5 / 10 = 15 m
+    assert d[35, 50] == pytest.approx(15.0, rel=1e-5)
+    assert d[25, 50] == 0.0 and d[10, 50] == 0.0  # horizon and sky: no depth
+    d2 = ipm_depth_map(K, (100, 50), T_base_cam, camera_height_m=3.0, max_depth_m=20.0)
+    assert d2[35, 50] == 0.0 and d2[45, 50] == pytest.approx(15.0, rel=1e-5)
