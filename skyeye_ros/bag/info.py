@@ -2,7 +2,8 @@
 
 One pass over the raw messages (no deserialisation except the first and last message of each
 topic), so it is cheap even for long bags. Stamps and rates come from ``header.stamp`` where the
-message type has a header (for TFMessage, the first transform's), else from the bag's log time (``stamp_source`` says which).
+message type has a header (for TFMessage, the first transform's), else from the bag's log time
+(``stamp_source`` says which).
 """
 
 from __future__ import annotations

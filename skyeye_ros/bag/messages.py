@@ -80,7 +80,9 @@ def _check_T(T: np.ndarray, what: str) -> np.ndarray:
 def pose_msg(T: np.ndarray):
     """``geometry_msgs/msg/Pose`` of a (4, 4) rigid transform."""
     T = _check_T(T, "pose")
-    return _t("geometry_msgs/msg/Pose")(position=_vec3("geometry_msgs/msg/Point", T[:3, 3]), orientation=_quat_msg(T[:3, :3]))
+    return _t("geometry_msgs/msg/Pose")(
+        position=_vec3("geometry_msgs/msg/Point", T[:3, 3]), orientation=_quat_msg(T[:3, :3])
+    )
 
 
 def transform_msg(T: np.ndarray):
@@ -113,7 +115,8 @@ def compressed_image_msg(arr_rgb: np.ndarray, stamp_ns: int, frame_id: str, fmt:
     )
 
 
-def camera_info_msg(K: np.ndarray, width: int, height: int, stamp_ns: int, frame_id: str, D: Sequence[float] | None = None):
+def camera_info_msg(K: np.ndarray, width: int, height: int, stamp_ns: int, frame_id: str,
+                    D: Sequence[float] | None = None):
     """``sensor_msgs/msg/CameraInfo`` of a monocular pinhole camera.
 
     ``K`` (3, 3) pixels of a ``width`` x ``height`` image; ``P = [K | 0]``, ``R = I``, plumb_bob
@@ -155,7 +158,9 @@ def odometry_msg(T_odom_base: np.ndarray, stamp_ns: int, frame_id: str = "odom",
         header=header(stamp_ns, frame_id),
         child_frame_id=str(child_frame_id),
         pose=_t("geometry_msgs/msg/PoseWithCovariance")(pose=pose_msg(T_odom_base), covariance=np.zeros(36)),
-        twist=_t("geometry_msgs/msg/TwistWithCovariance")(twist=_twist(twist_linear, twist_angular), covariance=np.zeros(36)),
+        twist=_t("geometry_msgs/msg/TwistWithCovariance")(
+            twist=_twist(twist_linear, twist_angular), covariance=np.zeros(36)
+        ),
     )
 
 
@@ -175,7 +180,8 @@ def occupancy_grid_msg(fields: dict, stamp_ns: int, frame_id: str):
     ``info.map_load_time`` = ``header.stamp`` = ``stamp_ns`` (the input image stamp).
     """
     T_frame_occgrid = make_T(
-        quat_to_R(np.asarray(fields["origin_quat_xyzw"], dtype=np.float64)), np.asarray(fields["origin_xyz"], dtype=np.float64)
+        quat_to_R(np.asarray(fields["origin_quat_xyzw"], dtype=np.float64)),
+        np.asarray(fields["origin_xyz"], dtype=np.float64),
     )
     data = np.frombuffer(fields["data"], dtype=np.int8)
     if data.size != int(fields["width"]) * int(fields["height"]):

@@ -119,7 +119,9 @@ class BagWriter:
         conn = self._conns.get(topic)
         if conn is not None:
             if conn.msgtype != msgtype:
-                raise InputError(f"topic {topic}: already written as {conn.msgtype}; expected the same type, got {msgtype}")
+                raise InputError(
+                    f"topic {topic}: already written as {conn.msgtype}; expected the same type, got {msgtype}"
+                )
             return conn
         ts = typestore()
         if msgtype not in ts.types:
