@@ -85,6 +85,7 @@ class BagReader:
             raise InputError(f"{', '.join(map(str, self.paths))}: cannot mix ROS 1 .bag files with rosbag2 bags")
         self._any = None
         self._owner_path: dict[int, Path] = {}
+        self._topic_infos: dict[str, TopicInfo] = {}
 
     # ---- open / close -----------------------------------------------------------------
     def __enter__(self) -> "BagReader":
@@ -98,7 +99,7 @@ class BagReader:
             raise _open_error(self._culprit(err), err) from None
         self._owner_path = {id(r): p for r, p in zip(self._any.readers, self.paths)}
         try:
-            self.topics = self._topics()
+            self._topic_infos = self._topics()
         except BaseException:
             self.close()
             raise
@@ -144,6 +145,12 @@ class BagReader:
                 raise InputError(f"topic {name} has several message types {sorted(types[name])} in {self._names()}")
             out[name] = TopicInfo(types[name].pop(), counts[name])
         return out
+
+    @property
+    def topics(self) -> dict[str, TopicInfo]:
+        """``{topic: TopicInfo(msgtype, count)}`` over all opened bags, sorted by name."""
+        self._check_open()
+        return self._topic_infos
 
     def _names(self) -> str:
         return ", ".join(map(str, self.paths))
