@@ -2,8 +2,9 @@
 
 Ground-plane coordinates are the grid's ``(x, z)`` (x right, z forward), metres; a heading is the angle of the
 box's length axis from +x towards +z. Only one or two sides of an object are seen, so fits come out short:
-* the box axis is the ellipse's, unless the points' principal axis gives a tighter bounding rectangle (a cluster
-  seen from one side is nearly collinear, and conics through collinear points are arbitrary);
+* the box axis is the ellipse's, unless the points' principal axis or their minimum-area rectangle's axis bounds
+  them more tightly (a cluster seen from one side is nearly collinear, and conics through collinear points are
+  arbitrary; one seen from two sides is an L, which tilts both the ellipse and the principal axis);
 * the length runs along that axis or across it, whichever puts the observed extents closer (log ratio) to the
   class priors; extents under half the minimum width count as unobserved (a car seen from behind shows a 1.8 m
   "major" axis that is really its width);
@@ -17,6 +18,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import cv2
 import numpy as np
 
 from ..geometry import GridSpec
@@ -105,15 +107,18 @@ def box_from_cluster(
         raise ValueError(f"extent_from must be 'points' or 'ellipse', got {extent_from!r}")
     e = ellipse if ellipse is not None else pca_ellipse(p)
     axis = e.theta
-    if extent_from == "points" and ellipse is not None:
-        # degenerate (near-collinear) clusters give arbitrary conics: keep the ellipse axis only when it fits the
-        # points at least as tightly as their principal axis (smaller bounding rectangle)
-        pca = pca_ellipse(p).theta
+    if extent_from == "points":
+        # Near-collinear clusters (one side seen) give arbitrary conics and L-shaped ones (two sides) tilted
+        # ellipses: keep the ellipse axis unless the principal axis or the minimum-area rectangle's axis bounds the
+        # points more tightly (trimmed bounding-rectangle area).
+        cands = [e.theta, pca_ellipse(p).theta]
+        if len(p) >= 3:
+            cands.append(float(np.deg2rad(cv2.minAreaRect(p.astype(np.float32).reshape(-1, 1, 2))[2])))
         areas = []
-        for th in (e.theta, pca):
+        for th in cands:
             _, _, iu, iv = _spans(p, th, percentile)
             areas.append((iu[1] - iu[0]) * (iv[1] - iv[0]))
-        axis = e.theta if areas[0] <= areas[1] + 1e-9 else pca
+        axis = cands[int(np.argmin(np.asarray(areas) - 1e-9 * (np.arange(len(cands)) == 0)))]
     seen_m = 0.5 * width_prior_m[0]
     best = None
     for k, heading in enumerate((axis, axis + np.pi / 2)):

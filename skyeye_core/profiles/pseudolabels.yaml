@@ -1,0 +1,51 @@
+# BEV pseudolabel generator (skyeye pseudolabel): every parameter, with the defaults of
+# skyeye-reference.md section 7.2. Distances in metres. Unknown keys are an error.
+# See docs/pseudolabels.md for what each step does.
+
+# window: labelled frames of the same scene from t0 - window_past to t0 + window_future
+window_past: 5
+window_future: 30
+accumulate: true          # false = t0 alone (Table 3 "no accumulation")
+lift: depth               # depth | ipm (Table 3 "IPM instead of depth": flat-ground back-projection)
+dynamic_mode: box         # box | cluster (no boxes) | points (no clustering, no boxes)
+
+# lifting (per source frame)
+min_depth_m: 0.1
+max_depth_m: 40.0         # per-source maximum z-depth
+pixel_stride: 1           # lift every n-th pixel in u and v
+voxel_m: null             # per-frame voxel downsampling; null = the grid's BEV cell edge
+ipm_camera_height_m: null # null = z of T_base_cam (base_link on the ground)
+
+# ground/height filter for road, sidewalk, terrain
+ground_filter: true
+ground_tolerance_m: 0.5   # keep flat-class points within this of the local ground
+ground_tile_m: 2.0        # local ground = mode of flat-point heights per tile (camera x, z)
+ground_bin_m: 0.1
+
+# dynamic consistency with the t0 FV label
+dynamic_consistency: true
+depth_consistency_rel: null   # e.g. 0.1 also requires |z - D0| < 10 % of the t0 depth
+
+# static densification
+static_priority: [building, sidewalk, terrain, road]  # majority-vote tie-break and fill priority, highest first
+closing_kernel_cells: 5   # 5 x 5 cells = 0.37 m at the paper grid
+closing_iterations: 2
+min_votes: 1
+fov_mask: true            # keep only cells inside t0's horizontal field of view
+
+# instances (DBSCAN in 3D per class) and boxes (RANSAC ellipse, class priors)
+cluster_voxel_m: 0.1      # downsampling before DBSCAN; sizes below count these voxels
+cluster_in_3d: true
+dynamic:
+  person:      {eps_m: 0.3, min_samples: 5,  min_cluster_points: 8,  length_m: [0.4, 1.0], width_m: [0.4, 1.0]}
+  two_wheeler: {eps_m: 0.3, min_samples: 5,  min_cluster_points: 20, length_m: [1.5, 2.2], width_m: [0.5, 1.0]}
+  car:         {eps_m: 0.5, min_samples: 10, min_cluster_points: 20, length_m: [3.5, 5.5], width_m: [1.5, 2.2]}
+  truck:       {eps_m: 0.5, min_samples: 10, min_cluster_points: 20, length_m: [5.0, 12.0], width_m: [2.0, 3.0]}
+ransac_iterations: 200
+ransac_min_points: 5
+ransac_inlier_m: 0.15
+ransac_seed: 0
+grow_away_from_camera: true   # a box shorter than its prior grows on the side away from the camera
+
+# outputs
+vis_every: 25             # side-by-side picture (FV label | pseudolabel | GT) every N-th frame; 0 = none
