@@ -21,24 +21,15 @@ from skyeye_ros.bag import (
 )
 from skyeye_ros.bag import messages as M
 
-from conftest import LOG_DELAY_NS, NUM_FRAMES, T0_NS, T_BASE_CAMLINK, T_CAMLINK_OPT, write_sample_bag
-
-
-def assert_msg_equal(a, b, where="msg"):
-    """Field-by-field equality of two rosbags messages (arrays compared exactly)."""
-    assert type(a).__name__ == type(b).__name__, where
-    if dataclasses.is_dataclass(a):
-        for f in dataclasses.fields(a):
-            assert_msg_equal(getattr(a, f.name), getattr(b, f.name), f"{where}.{f.name}")
-    elif isinstance(a, np.ndarray):
-        assert a.dtype == b.dtype and a.shape == b.shape, where
-        np.testing.assert_array_equal(a, b, err_msg=where)
-    elif isinstance(a, list):
-        assert len(a) == len(b), where
-        for i, (x, y) in enumerate(zip(a, b)):
-            assert_msg_equal(x, y, f"{where}[{i}]")
-    else:
-        assert a == b, where
+from rosio_samples import (
+    LOG_DELAY_NS,
+    NUM_FRAMES,
+    T0_NS,
+    T_BASE_CAMLINK,
+    T_CAMLINK_OPT,
+    assert_msg_equal,
+    write_sample_bag,
+)
 
 
 def test_bag_reads_back_identical(sample_bag):

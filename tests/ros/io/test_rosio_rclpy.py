@@ -13,7 +13,7 @@ from skyeye_ros import convert as C  # noqa: E402
 from skyeye_ros.bag import messages as M  # noqa: E402
 from skyeye_ros.bag import typestore  # noqa: E402
 
-from test_rosio_bag import assert_msg_equal  # noqa: E402
+from rosio_samples import assert_msg_equal  # noqa: E402
 from test_rosio_image import SAMPLES  # noqa: E402
 
 T = make_T(rpy_to_R(0.1, -0.2, 0.3), [1.0, -2.0, 0.5])
