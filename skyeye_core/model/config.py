@@ -99,17 +99,21 @@ class LiftingConfig:
         depth_hidden: width of the two 3x3 convs of the depth head (paper 256).
         conv3d_channels: output channels of the 3x3x3 refinement convs (paper (64, 64)); the
             last one is the channel count C of ``V0``.
+        sampler: ``grid_sample`` (general) or ``separable`` (factorised bilinear lookup, same
+            numbers, faster on CPU for small grids; assumes zero skew; lifting.py explains).
     """
 
     depth_bins: int = 88
     depth_hidden: int = 256
     conv3d_channels: tuple[int, ...] = (64, 64)
+    sampler: str = "grid_sample"
 
     def __post_init__(self) -> None:
         if self.depth_bins < 2 or self.depth_hidden <= 0:
             raise ValueError("lifting.depth_bins must be >= 2 and depth_hidden > 0")
         if not self.conv3d_channels or any(c <= 0 for c in self.conv3d_channels):
             raise ValueError("lifting.conv3d_channels must be a non-empty list of positive ints")
+        _check_choice("lifting", "sampler", self.sampler, ("grid_sample", "separable"))
 
     @property
     def voxel_channels(self) -> int:

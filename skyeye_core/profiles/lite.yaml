@@ -16,6 +16,7 @@ lifting:
   depth_bins: 44              # one bin per 1.19 m voxel slice
   depth_hidden: 64
   conv3d_channels: [32, 32]
+  sampler: separable          # factorised bilinear lookup (same numbers as grid_sample, faster on CPU)
 fv_head:
   num_classes: 10
   depth_samples: 0            # grid.num_z = 44

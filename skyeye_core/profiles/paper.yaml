@@ -16,6 +16,7 @@ lifting:
   depth_bins: 88              # bins over the grid z range: one per 0.595 m voxel slice
   depth_hidden: 256
   conv3d_channels: [64, 64]   # V0: (B, 64, 88, 34, 96)
+  sampler: grid_sample
 fv_head:
   num_classes: 10
   depth_samples: 0            # 0 = grid.num_z (88) samples per frustum ray

@@ -32,6 +32,7 @@ closing_kernel_cells: 5   # 5 x 5 cells = 0.37 m at the paper grid
 closing_iterations: 2
 min_votes: 1
 fov_mask: true            # keep only cells inside t0's horizontal field of view
+level_grid: true          # grid z = viewing direction on the ground, y = gravity (odom z up), like the BEV GT
 
 # instances (DBSCAN in 3D per class) and boxes (RANSAC ellipse, class priors)
 cluster_voxel_m: 0.1      # downsampling before DBSCAN; sizes below count these voxels

@@ -1,0 +1,118 @@
+"""Export a :class:`~skyeye_core.model.skyeye.SkyEyeNet` to the ONNX contract of DESIGN.md section 4.
+
+Graph inputs: ``image`` uint8 ``(1, H, W, 3)`` RGB and ``intrinsics`` float32 ``(1, 3, 3)`` in pixels
+of that image, H and W dynamic. Inside: ``/ 255``, the ImageNet normalisation (in the encoder),
+the network, softmax over classes. Outputs: ``bev_classes`` uint8 ``(1, Z, X)``,
+``bev_confidence`` float32 ``(1, Z, X)`` (softmax probability of the chosen class) and, with
+``with_logits``, ``bev_logits`` float32 ``(1, C, Z, X)``; tensor view. ``metadata_props['skyeye']``
+holds :class:`ModelMetadata` JSON. The file is written to a temporary sibling and renamed.
+
+Exporter: ``torch.onnx.export(dynamo=True)`` (torch.export + onnxscript), opset 20, the first
+opset whose GridSample takes 5-D inputs (the depth-distribution lookup is a 3-D grid_sample).
+"""
+
+from __future__ import annotations
+
+import copy
+import os
+import warnings
+from pathlib import Path
+
+import numpy as np
+import torch
+from torch import nn
+
+from ..config import config_to_dict
+from ..geometry.camera import make_K
+from .metadata import METADATA_KEY, ModelMetadata
+
+__all__ = ["ONNX_OPSET", "BevExportGraph", "export_onnx", "default_intrinsics", "metadata_for"]
+
+ONNX_OPSET = 20
+
+
+def default_intrinsics(image_wh: tuple[int, int]) -> np.ndarray:
+    """A KITTI-360-like pinhole for an image of ``image_wh``: fx = fy = 0.392 W, principal point at the centre."""
+    w, h = image_wh
+    f = 552.554261 / 1408.0 * w
+    return make_K(f, f, (w - 1) / 2.0, (h - 1) / 2.0)
+
+
+class BevExportGraph(nn.Module):
+    """``(image uint8 (1, H, W, 3), intrinsics (1, 3, 3))`` -> ``(bev_classes, bev_confidence[, bev_logits])``."""
+
+    def __init__(self, net: nn.Module, with_logits: bool = False) -> None:
+        super().__init__()
+        self.net = net
+        self.with_logits = with_logits
+
+    def forward(self, image: torch.Tensor, intrinsics: torch.Tensor) -> tuple[torch.Tensor, ...]:
+        x = image.permute(0, 3, 1, 2).to(torch.float32) * (1.0 / 255.0)
+        lifted = self.net.lift(x, intrinsics.to(torch.float32))
+        logits = self.net.bev_logits(lifted.voxels)
+        # max softmax probability without a softmax over axis 1 (slow in ONNX Runtime):
+        # p_max = 1 / sum_c exp(l_c - l_max)
+        top, cls = logits.max(dim=1, keepdim=True)
+        conf = torch.reciprocal(torch.exp(logits - top).sum(dim=1))
+        cls = cls.squeeze(1)
+        outs = (cls.to(torch.uint8), conf)
+        return outs + (logits,) if self.with_logits else outs
+
+
+def metadata_for(net: nn.Module, with_logits: bool = False, extra: dict | None = None) -> ModelMetadata:
+    """The :class:`ModelMetadata` of ``net`` (its profile's grid, image size, name)."""
+    cfg = net.cfg
+    outputs = ("bev_classes", "bev_confidence") + (("bev_logits",) if with_logits else ())
+    ex = {"opset": ONNX_OPSET, "profile_config": config_to_dict(cfg)}
+    ex.update(extra or {})
+    return ModelMetadata(grid=cfg.grid, image_wh=tuple(cfg.image_wh), profile=cfg.name,
+                         camera_height_m=float(cfg.camera_height_m), outputs=outputs, extra=ex)
+
+
+def export_onnx(net: nn.Module, out_path: str | os.PathLike, image_wh: tuple[int, int] | None = None,
+                with_logits: bool = False, dynamic: bool = True, extra: dict | None = None) -> Path:
+    """Export ``net`` (a SkyEyeNet, in eval mode for the export) to ``out_path``.
+
+    Args:
+        net: the network; a copy is exported, ``net`` itself is not modified.
+        out_path: ``.onnx`` file to write (parent created; replaced atomically).
+        image_wh: (W, H) of the example input; default the profile's ``image_wh``.
+        with_logits: also output ``bev_logits``.
+        dynamic: image height/width as dynamic axes (else fixed to ``image_wh``).
+        extra: more entries for ``ModelMetadata.extra`` (e.g. the checkpoint path).
+    Returns:
+        The written path.
+    """
+    import onnx
+
+    out_path = Path(out_path)
+    out_path.parent.mkdir(parents=True, exist_ok=True)
+    w, h = image_wh or net.cfg.image_wh
+    model = copy.deepcopy(net).to("cpu").eval()
+    graph = BevExportGraph(model, with_logits).eval()
+    image = torch.randint(0, 256, (1, h, w, 3), dtype=torch.uint8)
+    K = torch.tensor(default_intrinsics((w, h)), dtype=torch.float32)[None]
+    names = ["bev_classes", "bev_confidence"] + (["bev_logits"] if with_logits else [])
+    shapes = None
+    if dynamic:
+        dim_h, dim_w = torch.export.Dim("height", min=32, max=4096), torch.export.Dim("width", min=32, max=8192)
+        shapes = {"image": {1: dim_h, 2: dim_w}, "intrinsics": None}
+    tmp = out_path.with_name(f".{out_path.name}.tmp-{os.getpid()}")
+    try:
+        with warnings.catch_warnings(), torch.no_grad():
+            warnings.simplefilter("ignore")
+            program = torch.onnx.export(
+                graph, (image, K), None, dynamo=True, input_names=["image", "intrinsics"], output_names=names,
+                opset_version=ONNX_OPSET, dynamic_shapes=shapes, external_data=False, verbose=False,
+            )
+        proto = program.model_proto
+        meta = metadata_for(net, with_logits, extra)
+        del proto.metadata_props[:]
+        entry = proto.metadata_props.add()
+        entry.key, entry.value = METADATA_KEY, meta.to_json()
+        onnx.save(proto, str(tmp))
+        os.replace(tmp, out_path)
+    finally:
+        if tmp.exists():
+            tmp.unlink()
+    return out_path

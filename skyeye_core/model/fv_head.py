@@ -1,0 +1,83 @@
+"""FV head: resample the voxel grid into the camera frustum, mean over depth, 1x1 conv (reference 2.4).
+
+The frustum has one ray per feature pixel centre ``(u, v)`` (the pixels of ``K_feat``) and
+``depth_samples`` points per ray at z-depths ``z_min + (k + 0.5) * dz``, ``dz = z_range / D``
+(the official code samples k voxel units from z = 0 and offsets the frustum y by 0.2 m; here
+every point is the exact back-projection ``z K^-1 (u, v, 1)``). Each point is taken to the grid
+frame (``R_cam_grid^T``), trilinearly sampled from ``V`` (zeros outside the grid), the depth
+axis is averaged, a 1x1 conv gives class logits, and bilinear upsampling (align_corners=False)
+brings them to the label size.
+"""
+
+from __future__ import annotations
+
+import torch
+import torch.nn.functional as F
+from torch import nn
+
+from ..geometry.grid import GridSpec
+from .sampling import grid_metres_to_unit
+
+__all__ = ["FvHead", "frustum_points"]
+
+
+def frustum_points(K_feat: torch.Tensor, feat_hw: tuple[int, int], depths_m: torch.Tensor) -> torch.Tensor:
+    """Camera-frame points of the frustum: ``(B, D, Hf, Wf, 3)`` metres.
+
+    Args:
+        K_feat: ``(B, 3, 3)`` intrinsics of the feature map.
+        feat_hw: ``(Hf, Wf)``.
+        depths_m: ``(D,)`` z-depths of the samples along each ray.
+    """
+    hf, wf = feat_hw
+    dt, dev = K_feat.dtype, K_feat.device
+    v, u = torch.meshgrid(torch.arange(hf, dtype=dt, device=dev), torch.arange(wf, dtype=dt, device=dev), indexing="ij")
+    pix = torch.stack([u, v, torch.ones_like(u)], dim=-1).reshape(1, -1, 3)  # (1, HW, 3)
+    rays = pix @ torch.linalg.inv(K_feat).transpose(1, 2)  # (B, HW, 3), z = 1
+    pts = rays.unsqueeze(1) * depths_m.to(dt).view(1, -1, 1, 1)  # (B, D, HW, 3)
+    return pts.view(K_feat.shape[0], -1, hf, wf, 3)
+
+
+class FvHead(nn.Module):
+    """``V (B, C, Z, Y, X)`` -> FV logits ``(B, num_classes, H, W)``.
+
+    Args:
+        grid: the voxel grid of ``V``.
+        in_ch: C.
+        num_classes: FV classes (10).
+        depth_samples: points per ray (paper: 88 = grid.num_z).
+    """
+
+    def __init__(self, grid: GridSpec, in_ch: int, num_classes: int = 10, depth_samples: int | None = None) -> None:
+        super().__init__()
+        self.grid = grid
+        n = int(depth_samples or grid.num_z)
+        dz = (grid.z_max_m - grid.z_min_m) / n
+        self.register_buffer("depths_m", grid.z_min_m + (torch.arange(n, dtype=torch.float32) + 0.5) * dz,
+                             persistent=False)
+        self.classifier = nn.Conv2d(in_ch, num_classes, 1, bias=True)
+        nn.init.kaiming_normal_(self.classifier.weight, mode="fan_out", nonlinearity="linear")
+        nn.init.zeros_(self.classifier.bias)
+
+    def frustum(self, V: torch.Tensor, K_feat: torch.Tensor, feat_hw: tuple[int, int],
+                R_cam_grid: torch.Tensor | None = None) -> torch.Tensor:
+        """The "perspective distortion": ``(B, C, D, Hf, Wf)`` samples of ``V`` along each ray."""
+        pts = frustum_points(K_feat.to(V.dtype), feat_hw, self.depths_m)
+        if R_cam_grid is not None:  # grid = R^T cam; row vectors: p_grid = p_cam @ R
+            b = pts.shape[0]
+            pts = (pts.reshape(b, -1, 3) @ R_cam_grid.to(V.dtype)).view(pts.shape)
+        return F.grid_sample(V, grid_metres_to_unit(pts, self.grid), mode="bilinear", padding_mode="zeros",
+                             align_corners=False)
+
+    def features(self, V: torch.Tensor, K_feat: torch.Tensor, feat_hw: tuple[int, int],
+                 R_cam_grid: torch.Tensor | None = None) -> torch.Tensor:
+        """Depth-flattened frustum features ``(B, C, Hf, Wf)``."""
+        return self.frustum(V, K_feat, feat_hw, R_cam_grid).mean(dim=2)
+
+    def forward(self, V: torch.Tensor, K_feat: torch.Tensor, feat_hw: tuple[int, int],
+                out_hw: tuple[int, int] | None = None, R_cam_grid: torch.Tensor | None = None) -> torch.Tensor:
+        """FV logits ``(B, num_classes, *out_hw)`` (``out_hw`` None: feature resolution)."""
+        logits = self.classifier(self.features(V, K_feat, feat_hw, R_cam_grid))
+        if out_hw is not None and tuple(out_hw) != tuple(logits.shape[-2:]):
+            logits = F.interpolate(logits, size=tuple(out_hw), mode="bilinear", align_corners=False)
+        return logits
