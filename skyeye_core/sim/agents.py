@@ -1,0 +1,180 @@
+"""Moving things: the ego plan and the agents (cars, trucks, pedestrians, cyclists).
+
+Each agent follows its own path at its own constant speed: vehicles drive random routes in
+the right-hand lane, pedestrians and cyclists walk/ride back and forth along one sidewalk.
+Agents whose trajectories would collide with the ego or an earlier agent within the horizon
+are dropped (collision check on circle covers at 10 Hz), so the camera never ends up inside
+another vehicle.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .config import DriveConfig, PopulationConfig
+from .objects import Footprints, Prims, car_template, cyclist_template, person_template, truck_template
+from .roads import Path, RoadNetwork, normals_left, polyline_path, random_route, resample
+
+__all__ = ["Agent", "EgoPlan", "make_ego_plan", "make_agents", "agents_at"]
+
+
+@dataclass
+class Agent:
+    prims: Prims  # template in the object frame
+    half_len_m: float
+    half_wid_m: float
+    path: Path
+    speed_mps: float
+    s0_m: float
+    pingpong: bool
+    on_road: bool
+
+    def pose_at(self, t_s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Positions (T, 2) and headings (T,) at times ``t_s`` (T,)."""
+        u = self.s0_m + self.speed_mps * np.asarray(t_s, dtype=np.float64)
+        if not self.pingpong:
+            return self.path.at(u)
+        L = self.path.length_m
+        m = np.mod(u, 2 * L)
+        back = m > L
+        xy, yaw = self.path.at(np.where(back, 2 * L - m, m))
+        return xy, yaw + np.where(back, np.pi, 0.0)
+
+    def circles(self) -> tuple[np.ndarray, float]:
+        """Offsets (K,) along the heading and radius of the circles that cover the footprint."""
+        hl, hw = self.half_len_m, self.half_wid_m
+        k = max(int(np.ceil(hl / max(hw, 1e-3))), 1)
+        return np.linspace(-(hl - hw), hl - hw, k) if k > 1 else np.zeros(1), hw + 0.25
+
+
+@dataclass
+class EgoPlan:
+    """Ego path and its speed profile as a time table (100 Hz) of arc length."""
+
+    path: Path
+    t_s: np.ndarray
+    s_m: np.ndarray
+    half_len_m: float = 2.3
+    half_wid_m: float = 0.95
+    body_offset_m: float = 1.35  # footprint centre ahead of base_link
+
+    def pose_at(self, t_s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """base_link positions (T, 2) and headings (T,) at times ``t_s``."""
+        s = np.interp(np.asarray(t_s, dtype=np.float64), self.t_s, self.s_m)
+        return self.path.at(s)
+
+    @property
+    def duration_s(self) -> float:
+        return float(self.t_s[-1])
+
+
+def make_ego_plan(net: RoadNetwork, rng: np.random.Generator, cfg: DriveConfig, horizon_s: float) -> EgoPlan:
+    """Random route in the right-hand lane, speed in ``cfg.speed_mps`` (slower in curves)."""
+    v_lo, v_hi = cfg.speed_mps
+    route = random_route(net, rng, v_hi * horizon_s + 200.0)
+    path = polyline_path(net, route, net.lane_width_m / 2)
+    s = path.s_m
+    # A slowly varying cruise speed, capped by the lateral acceleration in curves.
+    cruise = np.full_like(s, 0.5 * (v_lo + v_hi))
+    for wl in (180.0, 75.0):
+        cruise += 0.25 * (v_hi - v_lo) * np.sin(2 * np.pi * s / wl * rng.uniform(0.8, 1.2) + rng.uniform(0, 2 * np.pi))
+    kappa = np.abs(path.curvature)
+    v = np.minimum(cruise, np.sqrt(cfg.max_lateral_accel_mps2 / np.maximum(kappa, 1e-6)))
+    win = max(int(30.0 / max(s[1] - s[0], 1e-3)), 1)
+    ker = np.ones(win) / win
+    for _ in range(2):  # gentle acceleration: the speed limit of a curve is reached beforehand
+        v = np.minimum(v, np.convolve(np.pad(v, (win // 2, win - 1 - win // 2), mode="edge"), ker, mode="valid"))
+    v = np.clip(v, v_lo, v_hi)
+    # Time of arrival at each arc length (trapezoid rule on dt = ds / v), inverted on a 100 Hz table.
+    t_of_s = np.concatenate([[0.0], np.cumsum(np.diff(s) * 0.5 * (1.0 / v[1:] + 1.0 / v[:-1]))])
+    t = np.arange(0.0, min(horizon_s, t_of_s[-1]) + 1e-9, 0.01)
+    s_tab = np.interp(t, t_of_s, s)
+    return EgoPlan(path, t, s_tab)
+
+
+def _sidewalk_path(net: RoadNetwork, rng: np.random.Generator, offset_fn) -> Path:
+    road = net.roads[int(rng.integers(len(net.roads)))]
+    side = rng.choice([-1.0, 1.0])
+    pts = resample(road.pts, 1.0)
+    s = np.arange(len(pts), dtype=np.float64)
+    a, b = net.node_clearance_m(road.a) + 1.0, s[-1] - net.node_clearance_m(road.b) - 1.0
+    keep = (s >= a) & (s <= b)
+    if keep.sum() < 6:
+        keep[:] = True
+    pts = pts[keep]
+    line = pts + side * normals_left(pts) * offset_fn(road)
+    return polyline_path_from_points(line)
+
+
+def polyline_path_from_points(pts: np.ndarray) -> Path:
+    pts = resample(pts, 0.25)
+    tan = np.gradient(pts, axis=0)
+    tan /= np.maximum(np.linalg.norm(tan, axis=1, keepdims=True), 1e-9)
+    s = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(pts, axis=0), axis=1))])
+    return Path(pts, tan, s, np.zeros_like(s))
+
+
+def _trajectory_circles(xy: np.ndarray, yaw: np.ndarray, offsets: np.ndarray) -> np.ndarray:
+    d = np.stack([np.cos(yaw), np.sin(yaw)], axis=-1)  # (T, 2)
+    return xy[:, None, :] + offsets[None, :, None] * d[:, None, :]  # (T, K, 2)
+
+
+def make_agents(net: RoadNetwork, ego: EgoPlan, rng: np.random.Generator, cfg: PopulationConfig) -> list[Agent]:
+    """Seeded agents, dropping any whose trajectory collides within ``cfg.horizon_s``."""
+    t = np.arange(0.0, cfg.horizon_s, 0.1)
+    exy, eyaw = ego.pose_at(t)
+    ego_c = _trajectory_circles(exy, eyaw, np.array([ego.body_offset_m - 1.4, ego.body_offset_m, ego.body_offset_m + 1.4]))
+    road_c, road_r = [ego_c], [np.full(3, ego.half_wid_m + 0.3)]
+    walk_c: list[np.ndarray] = []
+    walk_r: list[np.ndarray] = []
+    lane = net.lane_width_m
+    plan = [("car", cfg.moving_cars), ("truck", cfg.moving_trucks), ("person", cfg.pedestrians), ("cyclist", cfg.cyclists)]
+    agents: list[Agent] = []
+    for kind, count in plan:
+        made = 0
+        for _ in range(count * 3):
+            if made >= count:
+                break
+            if kind in ("car", "truck"):
+                tpl, (L, W) = (car_template if kind == "car" else truck_template)(rng)
+                speed = rng.uniform(*(cfg.car_speed_mps if kind == "car" else cfg.truck_speed_mps))
+                path = polyline_path(net, random_route(net, rng, speed * cfg.horizon_s + 100.0), lane / 2)
+                agent = Agent(tpl, L / 2, W / 2, path, speed, float(rng.uniform(0, 60)), False, True)
+            elif kind == "person":
+                tpl, (L, W) = person_template(rng)
+                path = _sidewalk_path(net, rng, lambda r: r.outer_m - 0.6)
+                agent = Agent(tpl, 0.25, 0.25, path, rng.uniform(*cfg.walk_speed_mps), float(rng.uniform(0, 400)), True, False)
+            else:
+                tpl, (L, W) = cyclist_template(rng)
+                path = _sidewalk_path(net, rng, lambda r: r.half_road_m + r.verge_m + 1.0)
+                agent = Agent(tpl, L / 2, W / 2, path, rng.uniform(*cfg.cycle_speed_mps), float(rng.uniform(0, 400)), True, False)
+            xy, yaw = agent.pose_at(t)
+            offs, rad = agent.circles()
+            circ = _trajectory_circles(xy, yaw, offs)
+            pool_c, pool_r = (road_c, road_r) if agent.on_road else (walk_c, walk_r)
+            if pool_c:
+                other = np.concatenate(pool_c, axis=1)  # (T, M, 2)
+                other_r = np.concatenate(pool_r)
+                dist = np.linalg.norm(circ[:, :, None, :] - other[:, None, :, :], axis=-1)
+                if np.any(dist < rad + other_r[None, None, :]):
+                    continue
+            pool_c.append(circ)
+            pool_r.append(np.full(len(offs), rad))
+            agents.append(agent)
+            made += 1
+    return agents
+
+
+def agents_at(agents: list[Agent], t_s: float, first_obj_id: int) -> tuple[Prims, Footprints]:
+    """World primitives and footprints of every agent at time ``t_s``."""
+    prims, fps = [], []
+    tt = np.array([t_s])
+    for k, a in enumerate(agents):
+        xy, yaw = a.pose_at(tt)
+        p = a.prims.placed(xy, yaw)
+        p.obj[:] = first_obj_id + k
+        prims.append(p)
+        fps.append(Footprints(xy, yaw, np.array([a.half_len_m]), np.array([a.half_wid_m]), a.prims.fv_class[:1].copy()))
+    return Prims.concat(prims), Footprints.concat(fps)

@@ -1,0 +1,84 @@
+"""``generate_world(seed)``: the seeded town with its static scenery, agents and ego plan.
+
+World frame = the odometry frame ``odom``: x east, y north, z up, metres, ground at z = 0.
+Each part of the town draws from its own random stream (``[seed, part]``), so changing the
+population does not move a building.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..errors import InputError
+from .agents import Agent, EgoPlan, agents_at, make_agents, make_ego_plan
+from .config import SimConfig
+from .ground import GroundRaster, build_ground
+from .objects import Footprints, Prims
+from .placement import place_buildings, place_lamps, place_parked, place_vegetation
+from .roads import RoadNetwork, make_network
+from .textures import NoiseTexture, make_noise_texture
+
+__all__ = ["World", "generate_world"]
+
+
+@dataclass
+class World:
+    """Everything the renderer needs.
+
+    Attributes:
+        seed: the generator seed.
+        config: the SimConfig used.
+        network: streets.
+        ground: material raster (buildings' footprints included).
+        static: static primitives (buildings, trees, hedges, lamps, parked vehicles).
+        static_footprints: BEV footprints of parked vehicles.
+        agents: moving objects.
+        ego: the ego vehicle's route and speed profile.
+        texture: the shared noise texture.
+    """
+
+    seed: int
+    config: SimConfig
+    network: RoadNetwork
+    ground: GroundRaster
+    static: Prims
+    static_footprints: Footprints
+    agents: list[Agent]
+    ego: EgoPlan
+    texture: NoiseTexture
+
+    def dynamic_at(self, t_s: float) -> tuple[Prims, Footprints]:
+        """Primitives and footprints of the agents at time ``t_s`` (object ids after the static ones)."""
+        first = int(self.static.obj.max()) + 1 if len(self.static) else 0
+        return agents_at(self.agents, t_s, first)
+
+    def footprints_at(self, t_s: float) -> Footprints:
+        """Footprints of everything that moves or is parked, at time ``t_s``."""
+        return Footprints.concat([self.static_footprints, self.dynamic_at(t_s)[1]])
+
+
+def _number(parts: list[Prims], first: int) -> tuple[Prims, int]:
+    for k, p in enumerate(parts):
+        p.obj[:] = first + k
+    return Prims.concat(parts), first + len(parts)
+
+
+def generate_world(seed: int, config: SimConfig | None = None) -> World:
+    """Build the town for ``seed`` (deterministic: same seed and config, same world)."""
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
+        raise InputError(f"seed: expected a non-negative integer, got {seed!r}")
+    cfg = config or SimConfig()
+    rngs = [np.random.default_rng([int(seed), k]) for k in range(8)]
+    net = make_network(rngs[0], cfg.town)
+    ground = build_ground(net, rngs[1], cfg.town)
+    buildings, hedges = place_buildings(net, ground, rngs[2], cfg.town)
+    trees = place_vegetation(net, ground, rngs[3], cfg.town)
+    lamps = place_lamps(net, rngs[4], cfg.town)
+    parked, parked_fp = place_parked(net, ground, rngs[5], cfg.population, cfg.town.lane_width_m)
+    static, _ = _number(buildings + hedges + trees + lamps + parked, 0)
+    ego = make_ego_plan(net, rngs[6], cfg.drive, cfg.population.horizon_s)
+    agents = make_agents(net, ego, rngs[7], cfg.population)
+    texture = make_noise_texture(int(seed) * 7919 + 17)
+    return World(int(seed), cfg, net, ground, static, parked_fp, agents, ego, texture)
