@@ -108,14 +108,8 @@ class SkyEyeBevNode(LifecycleNode):
 
     # ---- lifecycle -----------------------------------------------------------------
     def start(self) -> bool:
-        """Configure then activate (what ``autostart`` does); False with the error logged if either fails."""
-        if self.trigger_configure() != _SUCCESS:
-            self.get_logger().error("configure failed: the node stays unconfigured and publishes nothing")
-            return False
-        if self.trigger_activate() != _SUCCESS:
-            self.get_logger().error("activate failed: the node stays inactive and publishes nothing")
-            return False
-        return True
+        """Configure then activate (what ``autostart`` does); False (the reason is logged) if either fails."""
+        return self.trigger_configure() == _SUCCESS and self.trigger_activate() == _SUCCESS
 
     def on_configure(self, state: LifecycleState) -> TransitionCallbackReturn:
         from diagnostic_msgs.msg import DiagnosticArray

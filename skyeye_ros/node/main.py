@@ -33,6 +33,7 @@ def main(args: list[str] | None = None) -> int:
             print(f"skyeye_bev_node: error: {exc}", file=sys.stderr)
             return 1
         if node.autostart and not node.start():
+            node.get_logger().error("autostart failed (see above): exiting with status 1")
             return 1
         executor = SingleThreadedExecutor()
         executor.add_node(node)

@@ -142,10 +142,12 @@ def make_slow_model(path: str | Path, target_ms: float = 100.0, **kwargs) -> tup
         img = np.zeros((wh[1], wh[0], 3), np.uint8)
         K = np.eye(3)
         model.run(img, K)
-        t0 = time.perf_counter()
-        for _ in range(3):
+        best = float("inf")
+        for _ in range(4):  # the fastest run: least disturbed by other load on the machine
+            t0 = time.perf_counter()
             model.run(img, K)
-        return (time.perf_counter() - t0) / 3 * 1000.0
+            best = min(best, time.perf_counter() - t0)
+        return best * 1000.0
 
     probe = 8
     ms = time_model(probe)

@@ -82,13 +82,14 @@ def wait_until(pred: Callable[[], bool], timeout_s: float = WAIT_S, poll_s: floa
 class Probe:
     """Camera driver + consumer in one node, under ``namespace``."""
 
-    def __init__(self, harness: "RosHarness", namespace: str, bev_fqn: str) -> None:
+    def __init__(self, harness: "RosHarness", namespace: str, bev_fqn: str, topics: Optional[dict] = None) -> None:
         self.node = Node("probe", namespace=namespace, context=harness.context)
+        t = {"image": "image", "camera_info": "camera_info", **(topics or {})}
         self.bev_fqn = bev_fqn
         sensor = QoSProfile(depth=5, reliability=ReliabilityPolicy.RELIABLE)  # reliable pub -> best-effort sub works
-        self.pub_image = self.node.create_publisher(Image, "image", sensor)
-        self.pub_compressed = self.node.create_publisher(CompressedImage, "image/compressed", sensor)
-        self.pub_info = self.node.create_publisher(CameraInfo, "camera_info", sensor)
+        self.pub_image = self.node.create_publisher(Image, t["image"], sensor)
+        self.pub_compressed = self.node.create_publisher(CompressedImage, t["image"] + "/compressed", sensor)
+        self.pub_info = self.node.create_publisher(CameraInfo, t["camera_info"], sensor)
         grid_qos = QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
         self.semantic: "queue.Queue[tuple[float, OccupancyGrid]]" = queue.Queue()
         self.occupancy: "queue.Queue[tuple[float, OccupancyGrid]]" = queue.Queue()

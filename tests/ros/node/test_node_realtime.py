@@ -1,0 +1,112 @@
+"""A 30 Hz camera into a ~100 ms model: outputs stay fresh (latest-slot, never a queue), the
+stale frames are counted as dropped, and the QoS of every endpoint is what the design says."""
+
+from __future__ import annotations
+
+import queue
+import time
+
+import numpy as np
+import pytest
+
+rclpy = pytest.importorskip("rclpy")
+
+from rclpy.qos import DurabilityPolicy, ReliabilityPolicy  # noqa: E402
+
+from node_models import TEST_IMAGE_WH, make_known_model, make_slow_model  # noqa: E402
+from ros_harness import Probe, RosHarness, image_msg, info_msg, stamp, stamp_ns, wait_until  # noqa: E402
+from skyeye_core.geometry import make_K  # noqa: E402
+
+W, H = TEST_IMAGE_WH
+K_TEST = make_K(40.0, 40.0, 31.5, 15.5)
+RATE_HZ = 30.0
+NUM_FRAMES = 90
+BASE_SEC = 1000
+
+
+@pytest.fixture(scope="module")
+def ros():
+    harness = RosHarness()
+    yield harness
+    harness.close()
+
+
+def test_30hz_into_a_100ms_model_gives_bounded_lag_and_counts_dropped_frames(ros, tmp_path):
+    model, model_ms = make_slow_model(tmp_path / "slow.onnx", target_ms=100.0)
+    ns = ros.namespace("realtime")
+    node = ros.bev_node(ns, {"model": str(model), "num_threads": 1, "diagnostics_period_s": 0.5})
+    probe = Probe(ros, ns, node.get_fully_qualified_name())
+    try:
+        probe.wait_connected()
+        rgb = np.random.default_rng(0).integers(0, 255, (H, W, 3), dtype=np.uint8)
+        sent_at = []
+        t0 = time.monotonic()
+        for i in range(NUM_FRAMES):
+            delay = t0 + i / RATE_HZ - time.monotonic()
+            if delay > 0:
+                time.sleep(delay)
+            t = stamp(BASE_SEC + i)
+            probe.send(image_msg(rgb, t), info_msg(K_TEST, (W, H), t))
+            sent_at.append(time.monotonic())
+        # Drain: wait until no grid has arrived for 1.5 s (bounded).
+        outputs = []
+        end = time.monotonic() + 20.0
+        while time.monotonic() < end:
+            try:
+                recv_t, msg = probe.semantic.get(timeout=1.5)
+            except queue.Empty:
+                break
+            outputs.append((recv_t, stamp_ns(msg.header.stamp) // 1_000_000_000 - BASE_SEC))
+        during = [(r, i) for r, i in outputs if r <= sent_at[-1]]
+        assert len(during) >= 5, f"only {len(during)} outputs while publishing (model {model_ms:.0f} ms)"
+        idx = [i for _, i in outputs]
+        assert idx == sorted(set(idx)), "outputs must never go back in time or repeat"
+
+        # Lag in frames = frames already sent when the output arrived minus the output's frame.
+        # With the latest slot it is at most the frames sent since the previous output (+ slack
+        # for callback scheduling); a queue would make it grow by ~2 frames per output.
+        lags, bounds = [], []
+        for k in range(1, len(during)):
+            r, i = during[k]
+            sent_before = sum(1 for s in sent_at if s <= r) - 1
+            lags.append(sent_before - i)
+            bounds.append((r - during[k - 1][0]) * RATE_HZ + 8)
+        assert all(lag <= b for lag, b in zip(lags, bounds)), (model_ms, list(zip(lags, [round(b, 1) for b in bounds])))
+        third = max(1, len(lags) // 3)
+        assert np.mean(lags[-third:]) <= np.mean(lags[:third]) + 8, f"lag grows over time: {lags}"
+
+        diag = probe.latest_diagnostics(lambda d: int(d["frames_dropped_stale"]) > 0 and int(d["frames_published"]) > 0)
+        assert int(diag["frames_dropped_stale"]) > 0 and float(diag["input_rate_hz"]) >= 0.0
+        assert float(diag["latency_p95_ms"]) > 0.0
+        # Every frame the node received is accounted for: published, dropped as stale or rejected.
+        s = node.stats
+        assert wait_until(lambda: s.received == s.processed + s.dropped + sum(s.rejected.values()), 5.0), (
+            s.received, s.processed, s.dropped, dict(s.rejected))
+        assert s.processed == len(outputs)
+    finally:
+        probe.destroy(ros)
+        ros.remove(node)
+
+
+def test_endpoint_qos_matches_the_design(ros, tmp_path):
+    ns = ros.namespace("qos")
+    node = ros.bev_node(ns, {"model": str(make_known_model(tmp_path / "k.onnx")), "num_threads": 1})
+    probe = Probe(ros, ns, node.get_fully_qualified_name())
+    try:
+        probe.wait_connected()
+        look = probe.node
+        subs = {i.node_name: i.qos_profile for i in look.get_subscriptions_info_by_topic(f"{ns}/image")}
+        assert subs["skyeye_bev"].reliability == ReliabilityPolicy.BEST_EFFORT
+        info = {i.node_name: i.qos_profile for i in look.get_subscriptions_info_by_topic(f"{ns}/camera_info")}
+        assert info["skyeye_bev"].reliability == ReliabilityPolicy.BEST_EFFORT
+        for topic in ("bev/semantic_grid", "bev/occupancy_grid"):
+            pubs = [i.qos_profile for i in look.get_publishers_info_by_topic(f"{ns}/{topic}")]
+            assert pubs and pubs[0].reliability == ReliabilityPolicy.RELIABLE
+            assert pubs[0].durability == DurabilityPolicy.TRANSIENT_LOCAL
+        color = [i.qos_profile for i in look.get_publishers_info_by_topic(f"{ns}/bev/color")]
+        assert color[0].reliability == ReliabilityPolicy.RELIABLE and color[0].durability == DurabilityPolicy.VOLATILE
+        # QoS overrides are declared for the inputs (read-only parameters, set at start-up).
+        assert node.has_parameter(f"qos_overrides.{ns}/image.subscription.reliability")
+    finally:
+        probe.destroy(ros)
+        ros.remove(node)
