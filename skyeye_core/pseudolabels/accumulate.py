@@ -11,10 +11,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..geometry import inv_T
+from ..geometry import inv_T, make_T
 from .lift import ground_filter_mask, lift_labels
 
-__all__ = ["FrameCloud", "voxel_downsample", "frame_cloud", "accumulate", "T_cam0_cami"]
+__all__ = ["FrameCloud", "voxel_downsample", "frame_cloud", "accumulate", "T_cam0_cami", "levelled_T_grid_cam"]
 
 
 @dataclass(frozen=True)
@@ -99,6 +99,20 @@ def T_cam0_cami(T_odom_cam0: np.ndarray, T_odom_cami: np.ndarray) -> np.ndarray:
     return inv_T(T_odom_cam0) @ np.asarray(T_odom_cami, dtype=np.float64)
 
 
+def levelled_T_grid_cam(T_odom_cam: np.ndarray) -> np.ndarray:
+    """(4, 4) camera -> levelled grid frame: same origin, z = the viewing direction projected on the ground,
+    y = gravity (odom -z), x = right; the BEV ground truth's frame for a pitched or rolled camera."""
+    T = np.asarray(T_odom_cam, dtype=np.float64)
+    R = T[:3, :3]
+    f = np.array([R[0, 2], R[1, 2], 0.0])
+    if np.linalg.norm(f) < 1e-6:  # looking straight down: the image's up direction is forward
+        f = np.array([-R[0, 1], -R[1, 1], 0.0])
+    f /= np.linalg.norm(f)
+    down = np.array([0.0, 0.0, -1.0])
+    T_odom_grid = make_T(np.stack([np.cross(down, f), down, f], axis=1), T[:3, 3])
+    return inv_T(T_odom_grid) @ T
+
+
 def accumulate(clouds: list[FrameCloud], T_cam0_list: list[np.ndarray]) -> FrameCloud:
     """Union of ``clouds`` carried into t0 by ``T_cam0_list[k]`` (each (4, 4) ``T_cam0_cami``).
 
@@ -116,9 +130,9 @@ def accumulate(clouds: list[FrameCloud], T_cam0_list: list[np.ndarray]) -> Frame
         if n == 0:
             continue
         T = np.asarray(T, dtype=np.float64)
-        R = T[:3, :3].astype(np.float32)
+        RT = np.ascontiguousarray(T[:3, :3].T, dtype=np.float32)  # a transposed view takes a slow matmul path
         t = T[:3, 3].astype(np.float32)
-        np.matmul(c.points, R.T, out=pts[o : o + n])
+        np.matmul(c.points, RT, out=pts[o : o + n])
         pts[o : o + n] += t
         ids[o : o + n] = c.bev_ids
         cnt[o : o + n] = c.counts

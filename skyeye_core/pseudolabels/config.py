@@ -110,6 +110,7 @@ class PseudolabelConfig:
     closing_iterations: int = 2
     min_votes: int = 1
     fov_mask: bool = True
+    level_grid: bool = True  # BEV grid levelled by gravity (odom z up), as the BEV ground truth
     # instances and boxes
     cluster_voxel_m: float = 0.1
     cluster_in_3d: bool = True

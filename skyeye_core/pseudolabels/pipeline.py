@@ -15,8 +15,8 @@ from typing import Callable
 
 import numpy as np
 
-from ..classes import BEV_STATIC, IGNORE_ID, bev_id
-from ..geometry import GridSpec, bev_fov_mask
+from ..classes import BEV_DYNAMIC, BEV_STATIC, IGNORE_ID, bev_id
+from ..geometry import GridSpec, bev_fov_mask, inv_T, transform_points
 from .accumulate import FrameCloud, accumulate, frame_cloud
 from .boxes import Box, box_from_cluster, rasterise_boxes
 from .config import PseudolabelConfig
@@ -156,21 +156,25 @@ def pseudolabel_window(
     """
     t_start = time.perf_counter()
     stats: dict = {}
-    cloud = accumulate(clouds, T_cam0_list)
+    T_gc = np.eye(4) if T_grid_cam is None else np.asarray(T_grid_cam, dtype=np.float64)
+    # one pass: every cloud straight into the grid frame
+    cloud = accumulate(clouds, [T_gc @ np.asarray(T, dtype=np.float64) for T in T_cam0_list])
     stats["points_accumulated"] = len(cloud)
     stats["cloud_bytes"] = cloud.nbytes
     pts, ids = cloud.points, cloud.bev_ids
+    camera_xz = (float(T_gc[0, 3]), float(T_gc[2, 3]))
     t1 = time.perf_counter()
     if cfg.dynamic_consistency:
-        keep = dynamic_consistency_mask(pts, ids, fv_labels0, K, depth0_m=depth0_m, depth_rel=cfg.depth_consistency_rel)
-        stats["dynamic_points_rejected"] = int((~keep).sum())
-        pts, ids = pts[keep], ids[keep]
-    if T_grid_cam is not None:
-        T = np.asarray(T_grid_cam, dtype=np.float64)
-        pts = (pts @ T[:3, :3].T.astype(np.float32)) + T[:3, 3].astype(np.float32)
-        camera_xz = (float(T[0, 3]), float(T[2, 3]))
-    else:
-        camera_xz = (0.0, 0.0)
+        dyn = np.flatnonzero(np.isin(ids, np.asarray(BEV_DYNAMIC, dtype=ids.dtype)))
+        if len(dyn):
+            p_cam0 = transform_points(inv_T(T_gc), pts[dyn])
+            ok = dynamic_consistency_mask(p_cam0, ids[dyn], fv_labels0, K, depth0_m=depth0_m,
+                                          depth_rel=cfg.depth_consistency_rel)
+            stats["dynamic_points_rejected"] = int((~ok).sum())
+            if not ok.all():
+                keep = np.ones(len(pts), dtype=bool)
+                keep[dyn[~ok]] = False
+                pts, ids = pts[keep], ids[keep]
     t2 = time.perf_counter()
     votes = vote_counts(pts, ids, grid, BEV_STATIC)
     static = majority_labels(votes, BEV_STATIC, cfg.static_priority_ids, cfg.min_votes)

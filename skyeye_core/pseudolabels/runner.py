@@ -34,7 +34,7 @@ from ..data.windows import WindowConfig, build_windows
 from ..errors import InputError
 from ..evaluate.confusion import ConfusionMeter, confusion_matrix
 from ..geometry import bev_fov_mask, picture_to_tensor, tensor_to_picture
-from .accumulate import T_cam0_cami
+from .accumulate import T_cam0_cami, levelled_T_grid_cam
 from .config import PseudolabelConfig, load_pseudolabel_config
 from .ipm import ipm_depth_map
 from .pipeline import FrameCloudCache, lift_frame, pseudolabel_window
@@ -151,7 +151,9 @@ def _run_job(job: _Job, on_done=None) -> list[dict]:
             depth0 = None
             if cfg.depth_consistency_rel is not None:
                 depth0 = ipm if ipm is not None else _read_depth(ex, job.depth, t0, (h, w))
-            r = pseudolabel_window(fv(t0), ex.K_of(t0), grid, cfg, clouds, Ts, depth0_m=depth0, fov_mask_zx=fov)
+            T_grid_cam = levelled_T_grid_cam(T0) if cfg.level_grid else None
+            r = pseudolabel_window(fv(t0), ex.K_of(t0), grid, cfg, clouds, Ts, depth0_m=depth0, T_grid_cam=T_grid_cam,
+                                   fov_mask_zx=fov)
             bev = r.bev_zx
             write_label_png(png, tensor_to_picture(bev))
             res.update(window_s=r.stats["seconds"]["window"], steps_s=r.stats["seconds"],

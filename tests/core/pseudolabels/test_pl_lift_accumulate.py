@@ -97,3 +97,14 @@ def test_ipm_depth_of_a_pixel_below_the_horizon():
     assert d[25, 50] == 0.0 and d[10, 50] == 0.0  # horizon and sky: no depth
     d2 = ipm_depth_map(K, (100, 50), T_base_cam, camera_height_m=3.0, max_depth_m=20.0)
     assert d2[35, 50] == 0.0 and d2[45, 50] == pytest.approx(15.0, rel=1e-5)
+
+
+def test_levelled_grid_of_a_pitched_camera_puts_the_ground_at_camera_height():
+    from skyeye_core.geometry import R_BASE_CAM_OPTICAL, transform_points
+    from skyeye_core.pseudolabels.accumulate import levelled_T_grid_cam
+
+    T_odom_cam = make_T(rpy_to_R(0.0, np.deg2rad(10.0), np.deg2rad(30.0)) @ R_BASE_CAM_OPTICAL, [4.0, 2.0, 1.55])
+    T_grid_cam = levelled_T_grid_cam(T_odom_cam)
+    ground_odom = np.array([[4.0 + 10 * np.cos(np.pi / 6), 2.0 + 10 * np.sin(np.pi / 6), 0.0]])  # 10 m ahead
+    p_cam = transform_points(np.linalg.inv(T_odom_cam), ground_odom)
+    assert transform_points(T_grid_cam, p_cam)[0] == pytest.approx([0.0, 1.55, 10.0], abs=1e-9)
