@@ -1,0 +1,66 @@
+"""GridEncoder: unknown handling, cost table, colour picture and frame choice (no DDS traffic)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+pytest.importorskip("nav_msgs")
+
+from builtin_interfaces.msg import Time  # noqa: E402
+
+from node_models import TEST_GRID  # noqa: E402
+from skyeye_core.errors import InputError  # noqa: E402
+from skyeye_core.export.metadata import ModelMetadata  # noqa: E402
+from skyeye_ros.node.grid_publish import GridEncoder  # noqa: E402
+from skyeye_ros.node.params import PARAM_SPECS, params_from_values  # noqa: E402
+
+
+def params(**over):
+    values = {s.name: s.default for s in PARAM_SPECS}
+    values.update(model="m.onnx", **over)
+    return params_from_values(values)
+
+
+META = ModelMetadata(grid=TEST_GRID, camera_height_m=1.2)
+
+
+def test_low_confidence_unknown_and_unlisted_ids_become_minus_one():
+    enc = GridEncoder(META, params(confidence_threshold=0.5))
+    Z, X = TEST_GRID.bev_shape_zx
+    classes = np.zeros((Z, X), np.uint8)
+    classes[0, 0] = 255  # model's unknown
+    classes[1, 1] = 9  # an id the metadata does not list
+    classes[2, 2] = 2  # building, but confidence 0.3
+    classes[3, 3] = 6  # car, confident
+    conf = np.full((Z, X), 0.9, np.float32)
+    conf[2, 2] = 0.3
+    msgs = enc.encode(classes, conf, Time(sec=3, nanosec=4), "cam_optical")
+    sem = np.frombuffer(bytes(msgs.semantic.data), np.int8).reshape(X, Z)  # (rows = X, cols = Z)
+    cost = np.frombuffer(bytes(msgs.occupancy.data), np.int8).reshape(X, Z)
+    # occupancy layout: occ[row, col] = tensor[col, X - 1 - row]
+    for (z, x), want_sem, want_cost in (((0, 0), -1, -1), ((1, 1), -1, -1), ((2, 2), -1, -1), ((3, 3), 6, 100),
+                                        ((4, 4), 0, 0)):
+        assert sem[X - 1 - x, z] == want_sem and cost[X - 1 - x, z] == want_cost, (z, x)
+    assert msgs.semantic.header.frame_id == "cam_optical" and msgs.semantic.header.stamp.nanosec == 4
+    assert msgs.semantic.info.origin.position.y == pytest.approx(1.2)  # camera height from the metadata
+    assert msgs.color.encoding == "rgb8" and msgs.color.header.frame_id == "cam_optical"
+
+
+def test_camera_height_parameter_overrides_the_metadata_and_grid_frame_names_the_frame():
+    enc = GridEncoder(META, params(camera_height=2.0, grid_frame="base_link", publish_color=False))
+    Z, X = TEST_GRID.bev_shape_zx
+    msgs = enc.encode(np.zeros((Z, X), np.uint8), np.ones((Z, X), np.float32), Time(), "cam_optical")
+    assert msgs.semantic.header.frame_id == "base_link" and msgs.color is None
+    assert msgs.semantic.info.origin.position.z == pytest.approx(-2.0)  # ground 2 m below the camera at base z=0
+
+
+def test_class_costs_must_match_the_model_classes():
+    with pytest.raises(InputError, match="class_costs"):
+        GridEncoder(META, params(class_costs=[0, 100, 50]))
+
+
+def test_a_wrong_output_shape_is_an_input_error():
+    enc = GridEncoder(META, params())
+    with pytest.raises(InputError, match="bev_classes"):
+        enc.encode(np.zeros((3, 3), np.uint8), np.ones((3, 3), np.float32), Time(), "cam")

@@ -1,0 +1,81 @@
+"""The real exported model (``skyeye export --random-init --profile lite``) runs in the node.
+
+The export takes ~30 s on this machine, so the file is cached in pytest's cache directory under a
+key made of the model/export sources; it is exported again only when those change. The export
+runs in a child process (torch stays out of this process). Skipped until the exporter exists.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+rclpy = pytest.importorskip("rclpy")
+pytest.importorskip("skyeye_core.export.onnx_export")
+
+from ros_harness import Probe, RosHarness, image_msg, info_msg, stamp, stamp_ns  # noqa: E402
+from skyeye_core.geometry import LITE_GRID, make_K  # noqa: E402
+
+EXPORT_SOURCES = ("skyeye_core/model", "skyeye_core/export", "skyeye_core/profiles", "skyeye_core/geometry")
+
+
+def lite_model_path(repo_root: Path, cache_dir: Path) -> Path:
+    """The cached lite random-init export for the current sources (exported if missing)."""
+    h = hashlib.sha256()
+    for rel in EXPORT_SOURCES:
+        for f in sorted((repo_root / rel).rglob("*")):
+            if f.suffix in (".py", ".yaml") and f.is_file():
+                h.update(str(f.relative_to(repo_root)).encode())
+                h.update(f.read_bytes())
+    path = cache_dir / f"lite-random-{h.hexdigest()[:16]}.onnx"
+    if not path.exists():
+        for old in cache_dir.glob("lite-random-*.onnx"):
+            old.unlink()
+        code = ("import torch; torch.set_num_threads(1); from skyeye_core.export.onnx_export import export; "
+                f"export(None, {str(path)!r}, profile='lite', random_init=True)")
+        env = dict(os.environ, OMP_NUM_THREADS="1")
+        res = subprocess.run([sys.executable, "-c", code], cwd=repo_root, env=env, capture_output=True, text=True,
+                             timeout=600)
+        assert res.returncode == 0 and path.exists(), res.stderr[-3000:]
+    return path
+
+
+@pytest.fixture(scope="module")
+def lite_model(request, repo_root):
+    return lite_model_path(repo_root, Path(request.config.cache.mkdir("skyeye_node_lite_model")))
+
+
+@pytest.fixture(scope="module")
+def ros():
+    harness = RosHarness()
+    yield harness
+    harness.close()
+
+
+def test_lite_export_serves_a_camera_frame_at_twice_its_input_size(ros, lite_model):
+    ns = ros.namespace("lite")
+    node = ros.bev_node(ns, {"model": str(lite_model), "num_threads": 1})
+    probe = Probe(ros, ns, node.get_fully_qualified_name())
+    try:
+        assert node.model.metadata.profile == "lite" and node.model.metadata.grid == LITE_GRID
+        probe.wait_connected()
+        w, h = 1408, 384  # the paper camera size: the node resizes to 704x192 and halves K
+        K = make_K(552.554, 552.554, 682.049, 238.770)
+        t = stamp(7, 1)
+        rgb = np.random.default_rng(0).integers(0, 255, (h, w, 3), dtype=np.uint8)
+        grid = probe.request(image_msg(rgb, t), info_msg(K, (w, h), t), timeout_s=60.0, resend_s=5.0)
+        assert stamp_ns(grid.header.stamp) == stamp_ns(t)
+        Z, X = LITE_GRID.bev_shape_zx
+        assert (grid.info.width, grid.info.height) == (Z, X) and len(grid.data) == Z * X
+        assert grid.info.resolution == pytest.approx(LITE_GRID.bev_cell_m)
+        cells = np.frombuffer(bytes(grid.data), np.int8)
+        assert set(np.unique(cells)) <= set(range(len(node.model.metadata.class_names))) | {-1}
+    finally:
+        probe.destroy(ros)
+        ros.remove(node)
