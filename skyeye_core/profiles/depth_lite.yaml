@@ -5,6 +5,7 @@ name: depth_lite
 image_wh: [352, 96]
 min_depth_m: 0.1
 max_depth_m: 80.0
+init_depth_m: 10.0
 encoder:
   backbone: mobilenet_v3_large
   backbone_weights: null       # a local torchvision state dict speeds training up a lot

@@ -6,6 +6,7 @@ name: depth_paper
 image_wh: [1408, 384]
 min_depth_m: 0.1
 max_depth_m: 80.0
+init_depth_m: 10.0
 encoder:
   backbone: efficientnet_b3
   backbone_weights: null

@@ -10,7 +10,8 @@ box's length axis from +x towards +z. Only one or two sides of an object are see
   "major" axis that is really its width);
 * the observed extent along each axis is either the ellipse's (``2a x 2b``) or the span of the cluster's points
   (1st..99th percentile, robust to stray points); a too-short extent grows to the prior minimum on the side away
-  from the camera (the unseen side), a too-long one shrinks to the prior maximum about its centre.
+  from the camera (the unseen side), a too-long one is cut to the prior maximum from its near end (the face seen at
+  t0; what lies beyond is smeared motion or depth noise).
 Boxes are rasterised exactly (cells whose centre is inside) in the BEV tensor view.
 """
 
@@ -78,6 +79,10 @@ def _fit_interval(lo_obs: float, hi_obs: float, prior: tuple[float, float], away
             return lo_obs - grow, hi_obs
         return lo_obs - grow / 2, hi_obs + grow / 2
     if span > pmax:
+        if grow_away and away_sign > 0:  # keep the near face (seen at t0), cut the far end
+            return lo_obs, lo_obs + pmax
+        if grow_away and away_sign < 0:
+            return hi_obs - pmax, hi_obs
         c = 0.5 * (lo_obs + hi_obs)
         return c - pmax / 2, c + pmax / 2
     return lo_obs, hi_obs

@@ -104,6 +104,10 @@ class PseudolabelConfig:
     # dynamic consistency with the t0 FV labels
     dynamic_consistency: bool = True
     depth_consistency_rel: float | None = None  # e.g. 0.1: also require |z - D0(u, v)| < 10 % of D0
+    free_space_check: bool = True  # D0 - margin <= z <= D0 + margin + class max length (see dynamic_filter)
+    free_space_margin_m: float = 0.5
+    free_space_margin_rel: float = 0.02
+    min_surface_points: int = 3  # with the free-space check: a cluster needs this many points on the t0 surface
     # static densification
     static_priority: tuple[str, ...] = ("building", "sidewalk", "terrain", "road")  # tie-break, highest first
     closing_kernel_cells: int = 5
@@ -141,6 +145,8 @@ class PseudolabelConfig:
             v = getattr(self, name)
             if v is not None and not (v > 0 and math.isfinite(v)):
                 bad(f"{name} must be > 0 (or null), got {v}")
+        if not (self.free_space_margin_m >= 0 and self.free_space_margin_rel >= 0):
+            bad("free_space_margin_m and free_space_margin_rel must be >= 0")
         for name in ("ground_tolerance_m", "ground_tile_m", "ground_bin_m", "cluster_voxel_m", "ransac_inlier_m"):
             v = getattr(self, name)
             if not (v > 0 and math.isfinite(v)):
@@ -149,6 +155,8 @@ class PseudolabelConfig:
             bad(f"static_priority must order exactly {STATIC_NAMES}, got {self.static_priority}")
         if self.closing_kernel_cells < 1 or self.closing_iterations < 0:
             bad("closing_kernel_cells must be >= 1 and closing_iterations >= 0")
+        if self.min_surface_points < 0:
+            bad(f"min_surface_points must be >= 0, got {self.min_surface_points}")
         if self.min_votes < 1:
             bad(f"min_votes must be >= 1, got {self.min_votes}")
         if self.ransac_iterations < 1 or self.ransac_min_points < 5:

@@ -31,23 +31,29 @@ def cluster_points(
         voxel_m: downsampling voxel before DBSCAN (None = none).
         in_3d: cluster in (x, y, z); False clusters in the ground plane (x, z).
     Returns:
-        One (M_j, 3) float array of (downsampled) points per kept cluster, largest first.
+        One index array into ``points`` per kept cluster (all its points; noise points belong to none), largest
+        first. Cluster sizes count occupied voxels.
     """
     p = np.asarray(points, dtype=np.float64).reshape(-1, 3)
     if len(p) == 0:
         return []
     if voxel_m:
         q = np.floor(p / voxel_m).astype(np.int64)
-        _, idx = np.unique(q, axis=0, return_index=True)
-        p = p[np.sort(idx)]
-    if len(p) < min(min_samples, min_cluster_points):
+        q -= q.min(axis=0)
+        span = q.max(axis=0) + 1
+        key = (q[:, 0] * span[1] + q[:, 1]) * span[2] + q[:, 2]
+        _, rep, inverse = np.unique(key, return_index=True, return_inverse=True)
+    else:
+        rep, inverse = np.arange(len(p)), np.arange(len(p))
+    if len(rep) < min(min_samples, min_cluster_points):
         return []
-    feats = p if in_3d else p[:, [0, 2]]
-    labels = DBSCAN(eps=eps_m, min_samples=min_samples, n_jobs=1).fit_predict(feats)
+    feats = p[rep] if in_3d else p[rep][:, [0, 2]]
+    labels_rep = DBSCAN(eps=eps_m, min_samples=min_samples, n_jobs=1).fit_predict(feats)
     out = []
-    if (labels >= 0).any():
-        sizes = np.bincount(labels[labels >= 0])
+    if (labels_rep >= 0).any():
+        labels = labels_rep[inverse.reshape(-1)]
+        sizes = np.bincount(labels_rep[labels_rep >= 0])
         for lab in np.argsort(-sizes, kind="stable"):
             if sizes[lab] >= min_cluster_points:
-                out.append(p[labels == lab])
+                out.append(np.flatnonzero(labels == lab))
     return out

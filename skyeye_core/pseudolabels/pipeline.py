@@ -92,29 +92,38 @@ class FrameCloudCache:
         return sum(c.nbytes for c in self._d.values() if c is not None)
 
 
-def _dynamic_layer(points: np.ndarray, ids: np.ndarray, grid: GridSpec, cfg: PseudolabelConfig,
-                   camera_xz: tuple[float, float], stats: dict) -> tuple[np.ndarray, list[Box]]:
-    """Steps 5-6: (Z, X) uint8 layer of the dynamic classes (255 elsewhere) and the boxes painted."""
+def _dynamic_layer(points: np.ndarray, ids: np.ndarray, on_surface: np.ndarray | None, grid: GridSpec,
+                   cfg: PseudolabelConfig, camera_xz: tuple[float, float], stats: dict) -> tuple[np.ndarray, list[Box]]:
+    """Steps 5-6: (Z, X) uint8 layer of the dynamic classes (255 elsewhere) and the boxes painted.
+
+    ``on_surface`` (N,) bool: points confirmed by the t0 depth; with it, a cluster needs
+    ``cfg.min_surface_points`` of them (else t0 never saw that object).
+    """
     layer = np.full(grid.bev_shape_zx, IGNORE_ID, dtype=np.uint8)
     boxes: list[Box] = []
     rng = np.random.default_rng(cfg.ransac_seed)
     k, it = cfg.closing_kernel_cells, cfg.closing_iterations
     for name in DYNAMIC_PAINT_ORDER:
         cid = bev_id(name)
-        pts = points[ids == cid]
-        if len(pts):
-            pts = pts[bev_cells(pts, grid)[1]]
-        if len(pts) == 0:
+        sel = np.flatnonzero(ids == cid)
+        if len(sel):
+            sel = sel[bev_cells(points[sel], grid)[1]]
+        if len(sel) == 0:
             continue
+        pts = points[sel]
         if cfg.dynamic_mode == "points":
             paint_point_cells(layer, pts, cid, grid, k, it)
             continue
         pc = cfg.dynamic.for_bev_id(cid)
         clusters = cluster_points(pts, eps_m=pc.eps_m, min_samples=pc.min_samples, min_cluster_points=pc.min_cluster_points,
                                   voxel_m=cfg.cluster_voxel_m, in_3d=cfg.cluster_in_3d)
+        if on_surface is not None:
+            surf = on_surface[sel]
+            clusters = [c for c in clusters if int(surf[c].sum()) >= cfg.min_surface_points]
         stats[f"clusters_{name}"] = len(clusters)
         class_boxes = []
-        for c in clusters:
+        for ci in clusters:
+            c = pts[ci]
             if cfg.dynamic_mode == "cluster":
                 paint_point_cells(layer, c, cid, grid, k, it)
                 continue
@@ -150,7 +159,8 @@ def pseudolabel_window(
             t0 cloud when ``accumulate`` is False).
         clouds: lifted source frames (:func:`lift_frame`), each in its own camera frame.
         T_cam0_list: (4, 4) ``T_cam0_cami`` per cloud.
-        depth0_m: (H, W) t0 depth, only for ``cfg.depth_consistency_rel``.
+        depth0_m: (H, W) t0 depth, for the depth checks of the dynamic filter (``cfg.free_space_check``,
+            ``cfg.depth_consistency_rel``); None skips them.
         T_grid_cam: (4, 4) t0 camera -> grid frame (None = identity: grid axes = camera axes).
         fov_mask_zx: (Z, X) bool cells to keep; None = ``bev_fov_mask`` when ``cfg.fov_mask``.
     """
@@ -163,25 +173,34 @@ def pseudolabel_window(
     stats["cloud_bytes"] = cloud.nbytes
     pts, ids = cloud.points, cloud.bev_ids
     camera_xz = (float(T_gc[0, 3]), float(T_gc[2, 3]))
+    on_surface = None
     t1 = time.perf_counter()
     if cfg.dynamic_consistency:
         dyn = np.flatnonzero(np.isin(ids, np.asarray(BEV_DYNAMIC, dtype=ids.dtype)))
         if len(dyn):
             p_cam0 = transform_points(inv_T(T_gc), pts[dyn])
-            ok = dynamic_consistency_mask(p_cam0, ids[dyn], fv_labels0, K, depth0_m=depth0_m,
-                                          depth_rel=cfg.depth_consistency_rel)
+            has_d0 = depth0_m is not None
+            fs = (cfg.free_space_margin_m, cfg.free_space_margin_rel) if cfg.free_space_check and has_d0 else None
+            behind = {c: cfg.dynamic.for_bev_id(c).length_m[1] for c in BEV_DYNAMIC}
+            ok, surf = dynamic_consistency_mask(p_cam0, ids[dyn], fv_labels0, K, depth0_m=depth0_m,
+                                                depth_rel=cfg.depth_consistency_rel if has_d0 else None, free_space=fs,
+                                                behind_m=behind, return_on_surface=True)
             stats["dynamic_points_rejected"] = int((~ok).sum())
+            if fs is not None:
+                on_surface = np.zeros(len(pts), dtype=bool)
+                on_surface[dyn] = surf
             if not ok.all():
                 keep = np.ones(len(pts), dtype=bool)
                 keep[dyn[~ok]] = False
                 pts, ids = pts[keep], ids[keep]
+                on_surface = on_surface[keep] if on_surface is not None else None
     t2 = time.perf_counter()
     votes = vote_counts(pts, ids, grid, BEV_STATIC)
     static = majority_labels(votes, BEV_STATIC, cfg.static_priority_ids, cfg.min_votes)
     stats["static_cells_observed"] = int((static != IGNORE_ID).sum())
     static = close_fill(static, cfg.static_priority_ids, cfg.closing_kernel_cells, cfg.closing_iterations)
     t3 = time.perf_counter()
-    dynamic, boxes = _dynamic_layer(pts, ids, grid, cfg, camera_xz, stats)
+    dynamic, boxes = _dynamic_layer(pts, ids, on_surface, grid, cfg, camera_xz, stats)
     t4 = time.perf_counter()
     if fov_mask_zx is None and cfg.fov_mask:
         h, w = fv_labels0.shape

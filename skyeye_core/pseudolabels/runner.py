@@ -149,7 +149,7 @@ def _run_job(job: _Job, on_done=None) -> list[dict]:
                 clouds.append(cache.get(i))
                 Ts.append(T_cam0_cami(T0, ex.frames[i].T_odom_cam))
             depth0 = None
-            if cfg.depth_consistency_rel is not None:
+            if cfg.dynamic_consistency and (cfg.depth_consistency_rel is not None or cfg.free_space_check):
                 depth0 = ipm if ipm is not None else _read_depth(ex, job.depth, t0, (h, w))
             T_grid_cam = levelled_T_grid_cam(T0) if cfg.level_grid else None
             r = pseudolabel_window(fv(t0), ex.K_of(t0), grid, cfg, clouds, Ts, depth0_m=depth0, T_grid_cam=T_grid_cam,

@@ -28,19 +28,22 @@ def test_dbscan_two_separated_blobs_give_two_clusters_and_noise_is_dropped():
     a = rng.normal([0, 1, 10], 0.3, (400, 3))
     b = rng.normal([5, 1, 12], 0.3, (250, 3))
     stray = np.array([[20.0, 1.0, 30.0], [-10.0, 0.0, 5.0]])
-    cl = cluster_points(np.r_[a, b, stray], eps_m=0.5, min_samples=10, min_cluster_points=20, voxel_m=0.1)
+    pts = np.r_[a, b, stray]
+    cl = cluster_points(pts, eps_m=0.5, min_samples=10, min_cluster_points=20, voxel_m=0.1)
     assert len(cl) == 2
-    centres = sorted(tuple(np.round(c.mean(axis=0))) for c in cl)
+    centres = sorted(tuple(np.round(pts[c].mean(axis=0))) for c in cl)
     assert centres == [(0.0, 1.0, 10.0), (5.0, 1.0, 12.0)]
-    assert all(np.linalg.norm(c - [20, 1, 30], axis=1).min() > 1 for c in cl)
+    members = np.concatenate(cl)
+    assert 650 - 20 < len(members) <= 650 and 650 not in members and 651 not in members  # strays are noise
 
 
 def test_small_cluster_is_dropped():
     rng = np.random.default_rng(1)
     big = rng.normal([0, 1, 10], 0.3, (400, 3))
     tiny = rng.normal([6, 1, 10], 0.05, (30, 3))  # ~a few voxels after 0.1 m downsampling
-    cl = cluster_points(np.r_[big, tiny], eps_m=0.5, min_samples=3, min_cluster_points=20, voxel_m=0.1)
-    assert len(cl) == 1 and abs(cl[0][:, 0].mean()) < 0.5
+    pts = np.r_[big, tiny]
+    cl = cluster_points(pts, eps_m=0.5, min_samples=3, min_cluster_points=20, voxel_m=0.1)
+    assert len(cl) == 1 and abs(pts[cl[0], 0].mean()) < 0.5
 
 
 def test_conic_round_trip():
