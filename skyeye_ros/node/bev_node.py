@@ -242,7 +242,7 @@ class SkyEyeBevNode(LifecycleNode):
 
     # ---- worker thread --------------------------------------------------------------
     def _process(self, frame: Frame) -> None:
-        t_start = time.perf_counter()
+        t_start, c_start = time.perf_counter(), time.thread_time()
         try:
             intr = self._intrinsics_for(frame)
             md = self.model.metadata
@@ -251,12 +251,13 @@ class SkyEyeBevNode(LifecycleNode):
                 self._warn_once(("aspect", w, h), f"image {w}x{h} has another aspect ratio than the model input "
                                                   f"{md.image_wh[0]}x{md.image_wh[1]}; it is stretched to fit")
             rgb, K = prepare_input(frame.rgb, intr.K, md.image_wh)
-            t_model = time.perf_counter()
+            t_model, c_model = time.perf_counter(), time.thread_time()
             try:
                 result = self.model.run(rgb, K)
             except Exception as exc:  # noqa: BLE001
                 raise FrameRejected("inference", f"model run failed: {type(exc).__name__}: {exc}") from None
             inference_ms = (time.perf_counter() - t_model) * 1e3
+            inference_cpu_ms = (time.thread_time() - c_model) * 1e3
             try:
                 msgs = self._encoder.encode(result.classes, result.confidence, frame.stamp, frame.frame_id)
             except InputError as exc:
@@ -268,11 +269,12 @@ class SkyEyeBevNode(LifecycleNode):
         except FrameRejected as exc:
             self._reject(exc.reason, str(exc))
             return
-        t_end = time.perf_counter()
+        t_end, c_end = time.perf_counter(), time.thread_time()
         self._last_stamp = frame.stamp
         latency_ms = (self.get_clock().now().nanoseconds - frame.stamp_ns) / 1e6
         overhead_ms = frame.convert_ms + (t_end - t_start) * 1e3 - inference_ms
-        self.stats.frame_published(latency_ms, inference_ms, overhead_ms)
+        overhead_cpu_ms = frame.convert_cpu_ms + (c_end - c_start) * 1e3 - inference_cpu_ms
+        self.stats.frame_published(latency_ms, inference_ms, overhead_ms, overhead_cpu_ms)
 
     def _intrinsics_for(self, frame: Frame) -> CameraIntrinsics:
         p = self.params

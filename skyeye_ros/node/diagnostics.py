@@ -57,6 +57,7 @@ class NodeStats:
             self._latency_ms: deque = deque(maxlen=self._keep)
             self._inference_ms: deque = deque(maxlen=self._keep)
             self._overhead_ms: deque = deque(maxlen=self._keep)
+            self._overhead_cpu_ms: deque = deque(maxlen=self._keep)
 
     # ---- updates (any thread) --------------------------------------------------------
     def frame_received(self) -> None:
@@ -73,13 +74,16 @@ class NodeStats:
             self.rejected[reason] += 1
             self.last_rejection = f"[{reason}] {message}"
 
-    def frame_published(self, latency_ms: float, inference_ms: float, overhead_ms: float) -> None:
+    def frame_published(self, latency_ms: float, inference_ms: float, overhead_ms: float,
+                        overhead_cpu_ms: float = float("nan")) -> None:
+        """One frame out: stamp -> publish latency, model time, node time beyond the model (wall, CPU)."""
         with self._lock:
             self.processed += 1
             self._out_times.append(self._clock())
             self._latency_ms.append(float(latency_ms))
             self._inference_ms.append(float(inference_ms))
             self._overhead_ms.append(float(overhead_ms))
+            self._overhead_cpu_ms.append(float(overhead_cpu_ms))
 
     # ---- reading ---------------------------------------------------------------------
     def _rate(self, times: deque, now: float) -> float:
@@ -111,7 +115,11 @@ class NodeStats:
             snap["latency_p50_ms"] = round(self._pct(self._latency_ms, 50), 2)
             snap["latency_p95_ms"] = round(self._pct(self._latency_ms, 95), 2)
             snap["inference_p50_ms"] = round(self._pct(self._inference_ms, 50), 2)
+            snap["inference_p95_ms"] = round(self._pct(self._inference_ms, 95), 2)
             snap["node_overhead_p50_ms"] = round(self._pct(self._overhead_ms, 50), 2)
+            snap["node_overhead_p95_ms"] = round(self._pct(self._overhead_ms, 95), 2)
+            snap["node_overhead_cpu_p50_ms"] = round(self._pct(self._overhead_cpu_ms, 50), 2)
+            snap["node_overhead_cpu_p95_ms"] = round(self._pct(self._overhead_cpu_ms, 95), 2)
             snap["last_rejection"] = self.last_rejection
             new_rejections = total_rejected - self._rejected_at_last_report
             self._rejected_at_last_report = total_rejected

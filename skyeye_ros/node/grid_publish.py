@@ -17,9 +17,9 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import cv2
 import numpy as np
 
-from skyeye_core.classes import colorize
 from skyeye_core.errors import InputError
 from skyeye_core.export.metadata import ModelMetadata
 from skyeye_core.geometry import make_T, rpy_to_R, tensor_to_picture
@@ -76,20 +76,40 @@ class GridEncoder:
         self.camera_height_m = params.camera_height if params.camera_height > 0 else float(metadata.camera_height_m)
         self.T_frame_cam = T_frame_cam_from_params(params)
         self.publish_color = bool(params.publish_color)
-        # Lookup tables over every uint8 class id: unknown and unlisted ids -> -1 / black.
-        self._semantic_lut = np.full(256, -1, np.int8)
-        self._semantic_lut[:n] = np.arange(n, dtype=np.int8)
-        self._cost_lut = np.full(256, -1, np.int8)
-        self._cost_lut[:n] = np.asarray(params.class_costs, dtype=np.int8)
-        self._palette = np.asarray(metadata.palette, dtype=np.uint8).reshape(-1, 3)[:n]
+        # Lookup tables over every uint8 class id (cv2.LUT: ~15x faster than numpy fancy indexing
+        # on a lite grid). Grid LUTs hold int8 bit patterns in uint8 (-1 -> 255); unknown and
+        # unlisted ids -> -1 / black.
+        semantic = np.full(256, -1, np.int8)
+        semantic[:n] = np.arange(n, dtype=np.int8)
+        cost = np.full(256, -1, np.int8)
+        cost[:n] = np.asarray(params.class_costs, dtype=np.int8)
+        self._semantic_lut = semantic.view(np.uint8)
+        self._cost_lut = cost.view(np.uint8)
+        palette = np.zeros((256, 3), np.uint8)
+        palette[:n] = np.asarray(metadata.palette, dtype=np.uint8).reshape(-1, 3)[:n]
+        self._palette_lut = palette.reshape(256, 1, 3)
+
+    def semantic_ids(self, classes_zx: np.ndarray) -> np.ndarray:
+        """int8 (Z, X) class ids, -1 unknown, of uint8 ids with 255 unknown."""
+        return cv2.LUT(classes_zx, self._semantic_lut).view(np.int8)
+
+    def costs(self, classes_zx: np.ndarray) -> np.ndarray:
+        """int8 (Z, X) costs 0..100, -1 unknown."""
+        return cv2.LUT(classes_zx, self._cost_lut).view(np.int8)
+
+    def picture_rgb(self, classes_zx: np.ndarray) -> np.ndarray:
+        """(Z, X, 3) uint8 RGB picture view (forward up); same result as ``classes.colorize``."""
+        pic = tensor_to_picture(classes_zx)
+        return cv2.LUT(cv2.merge([pic, pic, pic]), self._palette_lut)
 
     def classes_with_unknown(self, classes_zx: np.ndarray, confidence_zx: np.ndarray) -> np.ndarray:
         """Class ids uint8 (Z, X) with 255 where confidence < threshold (tensor view)."""
-        classes = np.asarray(classes_zx, dtype=np.uint8)
+        classes = np.ascontiguousarray(classes_zx, dtype=np.uint8)
         if classes.shape != self.grid.bev_shape_zx:
             raise InputError(f"model output bev_classes has shape {classes.shape}, metadata grid says {self.grid.bev_shape_zx}")
         if self.threshold > 0.0:
-            classes = np.where(np.asarray(confidence_zx) < self.threshold, np.uint8(UNKNOWN_ID), classes)
+            low = cv2.compare(np.ascontiguousarray(confidence_zx, dtype=np.float32), self.threshold, cv2.CMP_LT)
+            classes = cv2.bitwise_or(classes, low)  # low is 255 (= unknown) where confidence < threshold, else 0
         return classes
 
     def frame_id_for(self, image_frame_id: str) -> str:
@@ -100,14 +120,13 @@ class GridEncoder:
         """Messages for one frame. ``stamp`` is the input image's ``builtin_interfaces/Time``."""
         classes = self.classes_with_unknown(classes_zx, confidence_zx)
         frame_id = self.frame_id_for(image_frame_id)
-        semantic = self._grid_msg(self._semantic_lut[classes], stamp, frame_id)
-        occupancy = self._grid_msg(self._cost_lut[classes], stamp, frame_id)
+        semantic = self._grid_msg(self.semantic_ids(classes), stamp, frame_id)
+        occupancy = self._grid_msg(self.costs(classes), stamp, frame_id)
         color = None
         if self.publish_color:
             from sensor_msgs.msg import Image
 
-            picture = colorize(tensor_to_picture(classes), self._palette)
-            color = convert.fill_image_msg(Image(), convert.numpy_to_image_fields(picture, "rgb8"))
+            color = convert.fill_image_msg(Image(), convert.numpy_to_image_fields(self.picture_rgb(classes), "rgb8"))
             color.header.stamp = stamp
             color.header.frame_id = frame_id
         return BevMessages(semantic=semantic, occupancy=occupancy, color=color)

@@ -31,7 +31,8 @@ class Frame:
         stamp: the image's ``header.stamp`` object (copied into every output header).
         stamp_ns: the same stamp in integer nanoseconds.
         frame_id: the image's optical frame.
-        convert_ms: time spent converting the message in the callback (node overhead).
+        convert_ms: wall time spent converting the message in the callback (node overhead).
+        convert_cpu_ms: the same as CPU time of the callback thread (robust to a loaded machine).
     """
 
     rgb: np.ndarray
@@ -39,6 +40,7 @@ class Frame:
     stamp_ns: int
     frame_id: str
     convert_ms: float
+    convert_cpu_ms: float = 0.0
 
 
 
@@ -53,20 +55,21 @@ def _check_frame_id(msg: Any, topic: str) -> str:
 
 def frame_from_image(msg: Any, topic: str) -> Frame:
     """``sensor_msgs/Image`` (rgb8, bgr8, rgba8, bgra8, mono8) -> :class:`Frame`."""
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.thread_time()
     frame_id = _check_frame_id(msg, topic)
     try:
         rgb = convert.image_to_rgb(msg)
     except Exception as exc:  # noqa: BLE001 - any conversion failure rejects this frame only
         raise FrameRejected("image", f"{topic}: {_one_line(exc)}") from None
-    return Frame(rgb, msg.header.stamp, stamp_to_ns(msg.header.stamp), frame_id, (time.perf_counter() - t0) * 1e3)
+    return Frame(rgb, msg.header.stamp, stamp_to_ns(msg.header.stamp), frame_id, (time.perf_counter() - t0) * 1e3,
+                 (time.thread_time() - c0) * 1e3)
 
 
 def frame_from_compressed(msg: Any, topic: str) -> Frame:
     """``sensor_msgs/CompressedImage`` (jpeg/png, colour or mono8) -> :class:`Frame`."""
     import cv2
 
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.thread_time()
     frame_id = _check_frame_id(msg, topic)
     try:
         arr = convert.compressed_to_numpy(msg)
@@ -77,7 +80,8 @@ def frame_from_compressed(msg: Any, topic: str) -> Frame:
                                      "expected an 8-bit colour or mono camera image")
     if arr.ndim == 2:
         arr = cv2.cvtColor(arr, cv2.COLOR_GRAY2RGB)
-    return Frame(arr, msg.header.stamp, stamp_to_ns(msg.header.stamp), frame_id, (time.perf_counter() - t0) * 1e3)
+    return Frame(arr, msg.header.stamp, stamp_to_ns(msg.header.stamp), frame_id, (time.perf_counter() - t0) * 1e3,
+                 (time.thread_time() - c0) * 1e3)
 
 
 def intrinsics_from_camera_info(msg: Any, rectified: bool) -> CameraIntrinsics:

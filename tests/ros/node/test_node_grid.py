@@ -64,3 +64,18 @@ def test_a_wrong_output_shape_is_an_input_error():
     enc = GridEncoder(META, params())
     with pytest.raises(InputError, match="bev_classes"):
         enc.encode(np.zeros((3, 3), np.uint8), np.ones((3, 3), np.float32), Time(), "cam")
+
+
+def test_fast_lookups_equal_the_reference_colorize_and_tables():
+    from skyeye_core.classes import colorize
+    from skyeye_core.geometry import tensor_to_picture
+
+    enc = GridEncoder(META, params())
+    Z, X = TEST_GRID.bev_shape_zx
+    classes = np.random.default_rng(0).integers(0, 12, (Z, X), dtype=np.uint8)
+    classes[0, :3] = 255
+    assert np.array_equal(enc.picture_rgb(classes), colorize(tensor_to_picture(classes), np.asarray(META.palette)))
+    want = np.where(classes < 8, classes, 255).astype(np.uint8).view(np.int8)
+    assert np.array_equal(enc.semantic_ids(classes), want)
+    costs = np.array(params().class_costs + (-1,) * 248, np.int8)[classes]
+    assert np.array_equal(enc.costs(classes), costs)
