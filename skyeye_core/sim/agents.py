@@ -19,6 +19,8 @@ from .roads import Path, RoadNetwork, normals_left, polyline_path, random_route,
 
 __all__ = ["Agent", "EgoPlan", "make_ego_plan", "make_agents", "agents_at"]
 
+_VISIBLE_M = 110.0  # agent-agent collisions farther than this from the ego are allowed (never rendered)
+
 
 @dataclass
 class Agent:
@@ -126,15 +128,15 @@ def make_agents(net: RoadNetwork, ego: EgoPlan, rng: np.random.Generator, cfg: P
     t = np.arange(0.0, cfg.horizon_s, 0.1)
     exy, eyaw = ego.pose_at(t)
     ego_c = _trajectory_circles(exy, eyaw, np.array([ego.body_offset_m - 1.4, ego.body_offset_m, ego.body_offset_m + 1.4]))
-    road_c, road_r = [ego_c], [np.full(3, ego.half_wid_m + 0.3)]
-    walk_c: list[np.ndarray] = []
-    walk_r: list[np.ndarray] = []
+    pools = {True: _Pool(len(t)), False: _Pool(len(t))}  # road / sidewalk
+    ego_centre = exy + ego.body_offset_m * np.stack([np.cos(eyaw), np.sin(eyaw)], 1)
+    pools[True].add(ego_centre, ego.half_len_m + 0.3, ego_c, ego.half_wid_m + 0.3, always=True)
     lane = net.lane_width_m
-    plan = [("car", cfg.moving_cars), ("truck", cfg.moving_trucks), ("person", cfg.pedestrians), ("cyclist", cfg.cyclists)]
+    plan = [("truck", cfg.moving_trucks), ("car", cfg.moving_cars), ("cyclist", cfg.cyclists), ("person", cfg.pedestrians)]
     agents: list[Agent] = []
     for kind, count in plan:
         made = 0
-        for _ in range(count * 3):
+        for _ in range(count * 4):
             if made >= count:
                 break
             if kind in ("car", "truck"):
@@ -150,21 +152,57 @@ def make_agents(net: RoadNetwork, ego: EgoPlan, rng: np.random.Generator, cfg: P
                 tpl, (L, W) = cyclist_template(rng)
                 path = _sidewalk_path(net, rng, lambda r: r.half_road_m + r.verge_m + 1.0)
                 agent = Agent(tpl, L / 2, W / 2, path, rng.uniform(*cfg.cycle_speed_mps), float(rng.uniform(0, 400)), True, False)
-            xy, yaw = agent.pose_at(t)
             offs, rad = agent.circles()
-            circ = _trajectory_circles(xy, yaw, offs)
-            pool_c, pool_r = (road_c, road_r) if agent.on_road else (walk_c, walk_r)
-            if pool_c:
-                other = np.concatenate(pool_c, axis=1)  # (T, M, 2)
-                other_r = np.concatenate(pool_r)
-                dist = np.linalg.norm(circ[:, :, None, :] - other[:, None, :, :], axis=-1)
-                if np.any(dist < rad + other_r[None, None, :]):
-                    continue
-            pool_c.append(circ)
-            pool_r.append(np.full(len(offs), rad))
-            agents.append(agent)
-            made += 1
+            reach = agent.half_len_m + 0.25
+            pool = pools[agent.on_road]
+            for attempt in range(4):  # a later start along the same path may avoid the conflict
+                if attempt:
+                    agent.s0_m += float(rng.uniform(20.0, 120.0))
+                xy, yaw = agent.pose_at(t)
+                seen = (xy[:, 0] - exy[:, 0]) ** 2 + (xy[:, 1] - exy[:, 1]) ** 2 < _VISIBLE_M**2  # collisions far away are never seen
+                if not pool.collides(xy, reach, lambda: _trajectory_circles(xy, yaw, offs), rad, seen):
+                    pool.add(xy, reach, _trajectory_circles(xy, yaw, offs), rad)
+                    agents.append(agent)
+                    made += 1
+                    break
     return agents
+
+
+class _Pool:
+    """Accepted trajectories of one domain (road or sidewalk) for collision checks."""
+
+    def __init__(self, T: int) -> None:
+        self.centres = np.zeros((T, 0, 2))
+        self.reach = np.zeros(0)
+        self.always = np.zeros(0, bool)
+        self.circles: list[tuple[np.ndarray, float]] = []
+
+    def add(self, xy: np.ndarray, reach: float, circles: np.ndarray, rad: float, always: bool = False) -> None:
+        self.centres = np.concatenate([self.centres, xy[:, None, :]], axis=1)
+        self.reach = np.append(self.reach, reach)
+        self.always = np.append(self.always, always)
+        self.circles.append((circles, rad))
+
+    def collides(self, xy: np.ndarray, reach: float, circles_fn, rad: float, seen: np.ndarray) -> bool:
+        """Whether a trajectory comes closer to an accepted one than their circle covers allow.
+
+        Only times in ``seen`` (T,) count, except against entries added with ``always`` (the ego).
+        """
+        if not len(self.reach):
+            return False
+        d2 = (self.centres[..., 0] - xy[:, None, 0]) ** 2 + (self.centres[..., 1] - xy[:, None, 1]) ** 2  # (T, M)
+        near = (d2 < (self.reach + reach)[None, :] ** 2) & (seen[:, None] | self.always[None, :])
+        if not np.any(near):
+            return False
+        circ = circles_fn()
+        for m in np.flatnonzero(near.any(axis=0)):
+            rows = near[:, m]
+            oc, orad = self.circles[m]
+            a, b = circ[rows][:, :, None, :], oc[rows][:, None, :, :]
+            dd = (a[..., 0] - b[..., 0]) ** 2 + (a[..., 1] - b[..., 1]) ** 2
+            if np.any(dd < (rad + orad) ** 2):
+                return True
+        return False
 
 
 def agents_at(agents: list[Agent], t_s: float, first_obj_id: int) -> tuple[Prims, Footprints]:

@@ -29,7 +29,7 @@ class TownConfig:
     verge_m: tuple[float, float] = (1.6, 3.0)
     sidewalk_m: tuple[float, float] = (2.2, 3.6)
     curb_height_m: float = 0.15
-    corner_radius_m: float = 8.0  # curb radius at intersections
+    corner_radius_m: float = 10.0  # curb radius at intersections
     crosswalk_prob: float = 0.5
     margin_m: float = 45.0  # lots around the outer streets
     ground_res_m: float = 0.05  # ground raster cell
@@ -60,7 +60,7 @@ class PopulationConfig:
     pedestrians: int = 40
     cyclists: int = 8
     car_speed_mps: tuple[float, float] = (6.0, 11.0)
-    truck_speed_mps: tuple[float, float] = (5.0, 9.0)
+    truck_speed_mps: tuple[float, float] = (6.0, 10.0)
     walk_speed_mps: tuple[float, float] = (0.9, 1.6)
     cycle_speed_mps: tuple[float, float] = (3.0, 5.5)
     horizon_s: float = 600.0  # trajectories (and their collision checks) cover this long a drive

@@ -49,11 +49,16 @@ class GroundRaster:
         return row, col, inside
 
     def lookup(self, x_m: np.ndarray, y_m: np.ndarray) -> np.ndarray:
-        """Raw raster bytes (material | MARK_BIT) at world points; LAWN outside."""
-        row, col, inside = self.cell(x_m, y_m)
-        out = np.full(np.shape(x_m), LAWN, dtype=np.uint8)
-        out[inside] = self.data[row[inside], col[inside]]
-        return out
+        """Raw raster bytes (material | MARK_BIT) at world points; LAWN outside.
+
+        The raster's outermost ring is lawn (build_ground), so clamping indices to the raster
+        reads LAWN for every point outside it with a single gather.
+        """
+        rows, cols = self.data.shape
+        inv = 1.0 / self.res_m
+        col = np.clip((np.asarray(x_m) - self.x0_m) * inv + 0.5, 0, cols - 1).astype(np.int64)
+        row = np.clip((np.asarray(y_m) - self.y0_m) * inv + 0.5, 0, rows - 1).astype(np.int64)
+        return self.data.ravel()[row * cols + col]
 
     def to_px(self, xy_m: np.ndarray) -> np.ndarray:
         """World points (N, 2) -> fixed-point OpenCV coordinates (N, 2) int32."""
@@ -96,13 +101,18 @@ def _trim(pts: np.ndarray, start_m: float, end_m: float) -> np.ndarray | None:
 
 
 def _close(mask: np.ndarray, radius_px: float) -> np.ndarray:
-    """Morphological closing with a disc (rounds concave corners), via distance transforms."""
+    """Morphological closing with a disc (rounds concave corners), via distance transforms.
+
+    Computed at half resolution (corners need no more) and only ever adds cells to ``mask``.
+    """
     if radius_px < 1:
         return mask
-    d_out = cv2.distanceTransform((~mask).astype(np.uint8), cv2.DIST_L2, 5)
-    dil = d_out <= radius_px
-    d_in = cv2.distanceTransform(dil.astype(np.uint8), cv2.DIST_L2, 5)
-    return d_in > radius_px
+    small = mask[::2, ::2]
+    r = radius_px / 2.0
+    d_out = cv2.distanceTransform((~small).astype(np.uint8), cv2.DIST_L2, 3)
+    d_in = cv2.distanceTransform((d_out <= r).astype(np.uint8), cv2.DIST_L2, 3)
+    closed = np.repeat(np.repeat(d_in > r, 2, axis=0), 2, axis=1)[: mask.shape[0], : mask.shape[1]]
+    return mask | closed
 
 
 def _dashes(pts: np.ndarray, dash_m: float, gap_m: float, phase_m: float) -> list[np.ndarray]:
@@ -147,7 +157,7 @@ def build_ground(net: RoadNetwork, rng: np.random.Generator, cfg: TownConfig) ->
     res = cfg.ground_res_m
     for i, node in enumerate(net.nodes):
         half = clear[i] + cfg.corner_radius_m
-        pad = 2 * cfg.corner_radius_m + 2
+        pad = cfg.corner_radius_m + 2.0
         c = (node - [g.x0_m, g.y0_m]) / res
         r0, r1 = int(max(c[1] - (half + pad) / res, 0)), int(min(c[1] + (half + pad) / res, shape[0]))
         c0, c1 = int(max(c[0] - (half + pad) / res, 0)), int(min(c[0] + (half + pad) / res, shape[1]))
@@ -161,6 +171,8 @@ def build_ground(net: RoadNetwork, rng: np.random.Generator, cfg: TownConfig) ->
         inner = (slice(m if r0 > 0 else 0, None if r1 == shape[0] else -m), slice(m if c0 > 0 else 0, None if c1 == shape[1] else -m))
         roi[inner] = new[inner]
     _markings(g, net, rng, cfg, clear)
+    g.data[[0, -1], :] = LAWN
+    g.data[:, [0, -1]] = LAWN
     return g
 
 

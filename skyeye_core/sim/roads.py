@@ -38,6 +38,9 @@ class Road:
     verge_m: float
     sidewalk_m: float
 
+    def __post_init__(self) -> None:
+        self.s_m = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(self.pts, axis=0), axis=1))])
+
     @property
     def outer_m(self) -> float:
         """Centre-to-lot distance (outer edge of the sidewalk)."""
@@ -45,7 +48,7 @@ class Road:
 
     @property
     def length_m(self) -> float:
-        return float(np.sum(np.linalg.norm(np.diff(self.pts, axis=0), axis=1)))
+        return float(self.s_m[-1])
 
 
 @dataclass
@@ -54,15 +57,25 @@ class RoadNetwork:
     roads: list[Road]
     lane_width_m: float
 
+    def __post_init__(self) -> None:
+        self._incident: dict[int, list[tuple[int, bool]]] = {i: [] for i in range(len(self.nodes))}
+        for i, r in enumerate(self.roads):
+            self._incident[r.a].append((i, True))
+            self._incident[r.b].append((i, False))
+        self._lanes: dict[tuple[int, bool, float], np.ndarray] = {}
+
     def incident(self, node: int) -> list[tuple[int, bool]]:
         """(road index, leaves forward from ``node``) of every road at ``node``."""
-        out = []
-        for i, r in enumerate(self.roads):
-            if r.a == node:
-                out.append((i, True))
-            if r.b == node:
-                out.append((i, False))
-        return out
+        return list(self._incident[node])
+
+    def lane_line(self, road: int, forward: bool, lateral_m: float) -> np.ndarray:
+        """Polyline (N, 2) at 1 m spacing, ``lateral_m`` right of the centre line in the driving direction (cached)."""
+        key = (road, forward, float(lateral_m))
+        if key not in self._lanes:
+            p = self.roads[road].pts if forward else self.roads[road].pts[::-1]
+            p = resample(p, 1.0)
+            self._lanes[key] = p - normals_left(p) * lateral_m
+        return self._lanes[key]
 
     def node_clearance_m(self, node: int) -> float:
         """Largest outer half-width of the roads meeting at ``node`` (intersection radius)."""
@@ -202,25 +215,19 @@ def polyline_path(net: RoadNetwork, route: list[tuple[int, bool]], lateral_m: fl
     """Drivable path along ``route``: ``lateral_m`` right of the centre line, corners smoothed.
 
     Offsets are applied per road (so the lane stays parallel to its curb) and the joined
-    polyline is smoothed with a box filter of ``smooth_m`` (about an 8 m turn radius).
+    polyline is smoothed by three passes of a ``smooth_m`` box filter (continuous curvature;
+    right-angle corners become turns of about 8-10 m radius).
     """
-    parts = []
-    for ri, fwd in route:
-        p = net.roads[ri].pts if fwd else net.roads[ri].pts[::-1]
-        p = resample(p, 1.0)
-        parts.append(p - normals_left(p) * lateral_m)
+    parts = [net.lane_line(ri, fwd, lateral_m) for ri, fwd in route]
     pts = np.concatenate([parts[0]] + [p[1:] for p in parts[1:]])
-    pts = resample(pts, 1.0)
-    k = max(int(round(smooth_m)), 1) | 1
+    pts = resample(pts, step_m)
+    k = max(int(round(smooth_m / step_m)), 1) | 1
     if len(pts) > 2 * k:
         pad = k // 2
-        ext = np.concatenate([np.repeat(pts[:1], pad, 0), pts, np.repeat(pts[-1:], pad, 0)])
         ker = np.ones(k) / k
-        for _ in range(2):
-            ext = np.stack([np.convolve(ext[:, 0], ker, mode="same"), np.convolve(ext[:, 1], ker, mode="same")], axis=1)
-            ext[:pad] = pts[0]
-            ext[-pad:] = pts[-1]
-        pts = ext[pad:-pad]
+        for _ in range(3):  # three box passes ~ a smooth (C2) kernel: continuous curvature
+            ext = np.concatenate([2 * pts[:1] - pts[pad:0:-1], pts, 2 * pts[-1:] - pts[-2:-pad - 2:-1]])
+            pts = np.stack([np.convolve(ext[:, 0], ker, mode="valid"), np.convolve(ext[:, 1], ker, mode="valid")], axis=1)
     pts = resample(pts, step_m)
     tan = np.gradient(pts, axis=0)
     tan /= np.maximum(np.linalg.norm(tan, axis=1, keepdims=True), 1e-9)
