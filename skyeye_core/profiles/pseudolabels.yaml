@@ -26,8 +26,8 @@ ground_bin_m: 0.1
 dynamic_consistency: true
 depth_consistency_rel: null   # e.g. 0.1 also requires |z - D0| < 10 % of the t0 depth
 free_space_check: true        # keep D0 - margin <= z <= D0 + margin + the class's max length (not in the paper)
-free_space_margin_m: 0.5      # margin = free_space_margin_m + free_space_margin_rel * D0
-free_space_margin_rel: 0.02
+free_space_margin_m: 0.3      # margin = free_space_margin_m + free_space_margin_rel * D0
+free_space_margin_rel: 0.01
 min_surface_points: 3         # with the free-space check, a cluster needs this many points on the t0 surface
 
 # static densification

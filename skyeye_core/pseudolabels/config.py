@@ -105,8 +105,8 @@ class PseudolabelConfig:
     dynamic_consistency: bool = True
     depth_consistency_rel: float | None = None  # e.g. 0.1: also require |z - D0(u, v)| < 10 % of D0
     free_space_check: bool = True  # D0 - margin <= z <= D0 + margin + class max length (see dynamic_filter)
-    free_space_margin_m: float = 0.5
-    free_space_margin_rel: float = 0.02
+    free_space_margin_m: float = 0.3
+    free_space_margin_rel: float = 0.01
     min_surface_points: int = 3  # with the free-space check: a cluster needs this many points on the t0 surface
     # static densification
     static_priority: tuple[str, ...] = ("building", "sidewalk", "terrain", "road")  # tie-break, highest first

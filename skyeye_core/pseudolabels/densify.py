@@ -15,27 +15,46 @@ import numpy as np
 from ..classes import IGNORE_ID
 from ..geometry import GridSpec
 
-__all__ = ["bev_cells", "vote_counts", "majority_labels", "close_fill", "rasterise_points"]
+__all__ = ["cell_index", "bev_cells", "vote_counts", "majority_labels", "close_fill", "rasterise_points"]
+
+
+def cell_index(points: np.ndarray, grid: GridSpec) -> np.ndarray:
+    """Flat tensor-view cell ``iz * X + ix`` (N,) int64 of each point (x, y, z in the grid frame), -1 outside.
+
+    Cells as :meth:`GridSpec.bev_cell_of` (floor of the offset from the near-left corner); points outside
+    ``y_min <= y < y_max`` are outside too.
+    """
+    nz, nx = grid.bev_shape_zx
+    inv = np.float32(1.0 / grid.bev_cell_m)
+    fx = (points[:, 0] - np.float32(grid.x_min_m)) * inv
+    fz = (points[:, 2] - np.float32(grid.z_min_m)) * inv
+    y = points[:, 1]
+    inside = (fx >= 0) & (fx < nx) & (fz >= 0) & (fz < nz) & (y >= grid.y_min_m) & (y < grid.y_max_m)
+    cell = np.full(len(points), -1, dtype=np.int64)
+    cell[inside] = fz[inside].astype(np.int64) * nx + fx[inside].astype(np.int64)
+    return cell
 
 
 def bev_cells(points: np.ndarray, grid: GridSpec) -> tuple[np.ndarray, np.ndarray]:
-    """Flat tensor-view cell index ``iz * X + ix`` (M,) int64 of the points inside the grid, and that mask (N,)."""
-    iz, ix, inside = grid.bev_cell_of(points[:, 0], points[:, 2])
-    y = points[:, 1]
-    inside &= (y >= grid.y_min_m) & (y < grid.y_max_m)
-    nx = grid.bev_shape_zx[1]
-    return iz[inside] * nx + ix[inside], inside
+    """Flat tensor-view cell index (M,) int64 of the points inside the grid, and that mask (N,)."""
+    cell = cell_index(points, grid)
+    inside = cell >= 0
+    return cell[inside], inside
 
 
-def vote_counts(points: np.ndarray, bev_ids: np.ndarray, grid: GridSpec, class_ids: tuple[int, ...]) -> np.ndarray:
-    """Votes ``(len(class_ids), Z, X)`` int64: number of points of each class per cell (one vote per point)."""
+def vote_counts(points: np.ndarray, bev_ids: np.ndarray, grid: GridSpec, class_ids: tuple[int, ...],
+                cells: np.ndarray | None = None) -> np.ndarray:
+    """Votes ``(len(class_ids), Z, X)`` int64: number of points of each class per cell (one vote per point).
+
+    ``cells``: precomputed :func:`cell_index` of ``points`` (saves a pass).
+    """
     nz, nx = grid.bev_shape_zx
     lut = np.full(256, -1, dtype=np.int64)
     lut[list(class_ids)] = np.arange(len(class_ids))
     slot = lut[bev_ids]
-    sel = slot >= 0
-    cell, inside = bev_cells(points[sel], grid)
-    key = slot[sel][inside] * (nz * nx) + cell
+    cell = cell_index(points, grid) if cells is None else cells
+    sel = (slot >= 0) & (cell >= 0)
+    key = slot[sel] * (nz * nx) + cell[sel]
     return np.bincount(key, minlength=len(class_ids) * nz * nx).reshape(len(class_ids), nz, nx)
 
 
@@ -44,13 +63,13 @@ def majority_labels(votes: np.ndarray, class_ids: tuple[int, ...], priority: tup
 
     ``class_ids[c]`` is the BEV id of vote plane c; ``priority`` lists BEV ids, highest first (tie-break).
     """
-    c = len(class_ids)
-    rank = np.array([c - 1 - list(priority).index(k) for k in class_ids], dtype=np.int64)  # higher = preferred
-    score = votes * c + rank[:, None, None]
-    best = score.argmax(axis=0)
-    top = np.take_along_axis(votes, best[None], axis=0)[0]
-    out = np.asarray(class_ids, dtype=np.uint8)[best]
-    out[top < min_votes] = IGNORE_ID
+    order = sorted(range(len(class_ids)), key=lambda k: -list(priority).index(class_ids[k]))  # lowest first
+    best = np.zeros(votes.shape[1:], dtype=votes.dtype)
+    out = np.full(votes.shape[1:], IGNORE_ID, dtype=np.uint8)
+    for k in order:  # ">=": a later (higher-priority) class takes ties
+        win = (votes[k] >= best) & (votes[k] >= min_votes)
+        best[win] = votes[k][win]
+        out[win] = class_ids[k]
     return out
 
 
@@ -73,7 +92,7 @@ def close_fill(labels: np.ndarray, priority: tuple[int, ...], kernel_cells: int 
 def rasterise_points(points: np.ndarray, grid: GridSpec) -> np.ndarray:
     """(Z, X) bool: cells hit by at least one point."""
     nz, nx = grid.bev_shape_zx
-    cell, _ = bev_cells(points, grid)
+    cell, _ = bev_cells(np.asarray(points, dtype=np.float32), grid)
     hit = np.zeros(nz * nx, dtype=bool)
     hit[cell] = True
     return hit.reshape(nz, nx)

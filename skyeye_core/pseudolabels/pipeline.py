@@ -20,7 +20,7 @@ from ..geometry import GridSpec, bev_fov_mask, inv_T, transform_points
 from .accumulate import FrameCloud, accumulate, frame_cloud
 from .boxes import Box, box_from_cluster, rasterise_boxes
 from .config import PseudolabelConfig
-from .densify import bev_cells, close_fill, majority_labels, vote_counts
+from .densify import cell_index, close_fill, majority_labels, vote_counts
 from .dynamic_filter import dynamic_consistency_mask
 from .ellipse import fit_ellipse_ransac
 from .instances import cluster_points
@@ -92,7 +92,7 @@ class FrameCloudCache:
         return sum(c.nbytes for c in self._d.values() if c is not None)
 
 
-def _dynamic_layer(points: np.ndarray, ids: np.ndarray, on_surface: np.ndarray | None, grid: GridSpec,
+def _dynamic_layer(points: np.ndarray, ids: np.ndarray, cells: np.ndarray, on_surface: np.ndarray | None, grid: GridSpec,
                    cfg: PseudolabelConfig, camera_xz: tuple[float, float], stats: dict) -> tuple[np.ndarray, list[Box]]:
     """Steps 5-6: (Z, X) uint8 layer of the dynamic classes (255 elsewhere) and the boxes painted.
 
@@ -105,9 +105,7 @@ def _dynamic_layer(points: np.ndarray, ids: np.ndarray, on_surface: np.ndarray |
     k, it = cfg.closing_kernel_cells, cfg.closing_iterations
     for name in DYNAMIC_PAINT_ORDER:
         cid = bev_id(name)
-        sel = np.flatnonzero(ids == cid)
-        if len(sel):
-            sel = sel[bev_cells(points[sel], grid)[1]]
+        sel = np.flatnonzero((ids == cid) & (cells >= 0))
         if len(sel) == 0:
             continue
         pts = points[sel]
@@ -195,12 +193,13 @@ def pseudolabel_window(
                 pts, ids = pts[keep], ids[keep]
                 on_surface = on_surface[keep] if on_surface is not None else None
     t2 = time.perf_counter()
-    votes = vote_counts(pts, ids, grid, BEV_STATIC)
+    cells = cell_index(pts, grid)
+    votes = vote_counts(pts, ids, grid, BEV_STATIC, cells=cells)
     static = majority_labels(votes, BEV_STATIC, cfg.static_priority_ids, cfg.min_votes)
     stats["static_cells_observed"] = int((static != IGNORE_ID).sum())
     static = close_fill(static, cfg.static_priority_ids, cfg.closing_kernel_cells, cfg.closing_iterations)
     t3 = time.perf_counter()
-    dynamic, boxes = _dynamic_layer(pts, ids, on_surface, grid, cfg, camera_xz, stats)
+    dynamic, boxes = _dynamic_layer(pts, ids, cells, on_surface, grid, cfg, camera_xz, stats)
     t4 = time.perf_counter()
     if fov_mask_zx is None and cfg.fov_mask:
         h, w = fv_labels0.shape
