@@ -3,6 +3,7 @@
 Pure numpy/opencv; the bag-reading side lives in :mod:`skyeye_ros.extract`.
 """
 
+from .build import ArrayFrame, write_extract
 from .extract import KINDS, SCHEMA_VERSION, Extract, FrameRecord, frame_filename
 from .merge import find_shards, merge_shards, parse_shard, shard_dir, shard_range
 from .plan import BagIndex, ExtractConfig, PlannedFrame, Summary, plan_extract

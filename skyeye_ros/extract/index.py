@@ -7,6 +7,7 @@ has already planned. Bag damage stops the pass; what was read before it is kept.
 
 from __future__ import annotations
 
+import re
 from collections import Counter
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -51,6 +52,7 @@ class BagScan:
 
     index: BagIndex
     roles: Roles
+    notes: list = field(default_factory=list)  # first example of each rejection
     transforms: dict = field(default_factory=dict)  # (parent, child) -> T_parent_child
     image_frame_id: str = ""
     odom_child_frame: str = ""
@@ -78,6 +80,12 @@ def choose_roles(bag: str, topics: dict, tm: TopicMap, require_labels: bool, nee
     return Roles(image, compressed, cam_info, odom, labels, ext, present["depth_gt"], present["bev_gt"])
 
 
+def _generic(reason: str) -> str:
+    """A rejection reason without its numbers, so that equal faults count together."""
+    reason = re.sub(r"\[[^\]]*\]", "[...]", reason)
+    return re.sub(r"-?\d+(\.\d+)?(e[-+]?\d+)?", "N", reason)
+
+
 def _check_image(msg, compressed: bool, first: bool) -> tuple[int, int] | None:
     if compressed:
         if len(msg.data) < 4:
@@ -101,6 +109,7 @@ def scan_bag(path: str | Path, tm: TopicMap, require_labels: bool = True, need_e
     """
     name = str(path)
     rejected: Counter = Counter()
+    first_bad: list[str] = []
     st: dict[str, list] = {k: [] for k in ("img", "lab", "dep", "bev", "odom_s", "odom_T")}
     intrinsics: list = []
     transforms: dict = {}
@@ -167,8 +176,11 @@ def scan_bag(path: str | Path, tm: TopicMap, require_labels: bool = True, need_e
             except InputError as exc:
                 if k == "tf":
                     raise InputError(f"{name}: topic {topic}: {exc}") from None
-                reason = str(exc).split(";")[0]
-                rejected[f"{'image' if k == 'img' else topic} messages rejected: {reason}"] += 1
+                reason = _generic(str(exc).split(";")[0])
+                key = f"{'image' if k == 'img' else topic} messages rejected: {reason}"
+                if key not in rejected:
+                    first_bad.append(f"{name}: first rejected {topic} message: {exc}")
+                rejected[key] += 1
     ints = lambda v: np.asarray(v, dtype=np.int64).reshape(-1)  # noqa: E731
     index = BagIndex(
         name=name,
@@ -185,4 +197,4 @@ def scan_bag(path: str | Path, tm: TopicMap, require_labels: bool = True, need_e
     if index.odom_stamps_ns.size == 0:
         raise InputError(f"{name}: topic {roles.odometry} (role odometry) has no usable message"
                          f"{' (' + '; '.join(rejected) + ')' if rejected else ''}")
-    return BagScan(index, roles, transforms, facts["frame"], facts["child"], facts["wh"], facts["grid"], n_msgs)
+    return BagScan(index, roles, first_bad, transforms, facts["frame"], facts["child"], facts["wh"], facts["grid"], n_msgs)

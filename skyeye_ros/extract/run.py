@@ -129,6 +129,8 @@ def extract(bags: list[str | Path], out: str | Path, topics: str | Path | None =
     grid_spec = NAMED_GRIDS[grid_name]
     # ---- plan -------------------------------------------------------------------------------
     planned, summary = plan_extract([s.index for s in scans], config)
+    for s in scans:
+        summary.notes.extend(s.notes)
     if not planned:
         raise InputError(f"{', '.join(map(str, bags))}: no image could be synchronised with odometry; "
                          + ("; ".join(summary.lines()) or "no images"))

@@ -1,0 +1,184 @@
+"""Depth-network profiles: frozen dataclasses loaded from ``skyeye_core/profiles/depth_<name>.yaml``.
+
+``load_depth_profile("lite")`` reads the packaged ``depth_lite.yaml``; a path reads any file.
+Unknown keys are an error (naming the file and key).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from importlib import resources
+from pathlib import Path
+
+import yaml
+
+from ..config import ConfigError, config_from_dict, config_to_dict
+from ..model.config import EncoderConfig
+
+__all__ = [
+    "DecoderConfig",
+    "LossConfig",
+    "AugmentConfig",
+    "TrainConfig",
+    "DepthConfig",
+    "DEPTH_PROFILE_NAMES",
+    "load_depth_profile",
+    "depth_config_from_dict",
+    "depth_config_to_dict",
+]
+
+DEPTH_PROFILE_NAMES: tuple[str, ...] = ("lite", "paper")
+
+
+@dataclass(frozen=True)
+class DecoderConfig:
+    """Monodepth2-style decoder on the stride-8 fused features (skyeye-reference.md 7.1).
+
+    Attributes:
+        channels: output channels of the three upsampling stages (stride 4, 2, 1).
+        skips: concatenate the backbone taps at strides 4 and 2 after upsampling (Monodepth2
+            skip links; the reference proposes none).
+        scales: disparity outputs, 0 = full resolution, 1 = 1/2, 2 = 1/4.
+    """
+
+    channels: tuple[int, int, int] = (64, 32, 16)
+    skips: bool = True
+    scales: tuple[int, ...] = (0, 1, 2)
+
+    def __post_init__(self) -> None:
+        if len(self.channels) != 3 or min(self.channels) <= 0:
+            raise ValueError(f"decoder.channels must be three positive ints, got {self.channels}")
+        if not self.scales or any(s not in (0, 1, 2) for s in self.scales) or 0 not in self.scales:
+            raise ValueError(f"decoder.scales must be a subset of (0, 1, 2) containing 0, got {self.scales}")
+
+
+@dataclass(frozen=True)
+class LossConfig:
+    """Monodepth2 photometric objective with known poses.
+
+    Attributes:
+        source_offsets: neighbouring frames (extract index offsets, same scene) warped into
+            the target with the odometry poses ``T_cami_cam0``.
+        ssim_weight: alpha of ``alpha * (1 - SSIM) / 2 + (1 - alpha) * L1``.
+        smoothness_weight: edge-aware smoothness weight (divided by 2^scale).
+        automask: Monodepth2 auto-masking (identity reprojection joins the per-pixel minimum).
+        min_reprojection: per-pixel minimum over sources (else the mean).
+    """
+
+    source_offsets: tuple[int, ...] = (-1, 1)
+    ssim_weight: float = 0.85
+    smoothness_weight: float = 1e-3
+    automask: bool = True
+    min_reprojection: bool = True
+
+    def __post_init__(self) -> None:
+        if not self.source_offsets or 0 in self.source_offsets:
+            raise ValueError(f"loss.source_offsets must be non-empty and exclude 0, got {self.source_offsets}")
+        if not 0.0 <= self.ssim_weight <= 1.0:
+            raise ValueError(f"loss.ssim_weight must be in [0, 1], got {self.ssim_weight}")
+
+
+@dataclass(frozen=True)
+class AugmentConfig:
+    """Training augmentation (network input only for colour; whole sample for the flip).
+
+    Attributes:
+        flip: horizontal flip with probability 0.5 (images, cx and poses mirrored together).
+        colour_jitter: brightness/contrast/saturation jitter amplitude (0 = off), p = 0.5.
+    """
+
+    flip: bool = True
+    colour_jitter: float = 0.2
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    """Optimisation.
+
+    Attributes:
+        steps: optimiser steps (0: ``epochs`` over the training samples).
+        epochs: used when ``steps`` is 0.
+        batch_size: samples per step.
+        lr: Adam learning rate; multiplied by ``lr_decay`` after ``lr_decay_at`` x steps.
+        checkpoint_every: steps between checkpoints (atomic; training resumes from the last).
+        log_every: steps between loss-curve points.
+        num_threads: torch intra-op threads.
+        seed: RNG seed (sampling, augmentation, init).
+    """
+
+    steps: int = 0
+    epochs: int = 20
+    batch_size: int = 12
+    lr: float = 1e-4
+    lr_decay: float = 0.1
+    lr_decay_at: float = 0.75
+    weight_decay: float = 0.0
+    checkpoint_every: int = 500
+    log_every: int = 25
+    num_threads: int = 2
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        if self.steps < 0 or self.epochs < 0 or (self.steps == 0 and self.epochs == 0):
+            raise ValueError("train: set steps > 0 or epochs > 0")
+        if self.batch_size < 1 or self.lr <= 0 or self.checkpoint_every < 1 or self.log_every < 1:
+            raise ValueError("train: batch_size, lr, checkpoint_every and log_every must be positive")
+
+
+@dataclass(frozen=True)
+class DepthConfig:
+    """A depth-network profile.
+
+    Attributes:
+        name: profile name (stored in checkpoints).
+        image_wh: network input (W, H), multiples of 32; extract images are resized to it.
+        min_depth_m, max_depth_m: the sigmoid disparity is scaled to [1/max, 1/min].
+        init_depth_m: depth every pixel starts at (bias of the disparity heads).
+    """
+
+    name: str
+    image_wh: tuple[int, int]
+    min_depth_m: float = 0.1
+    max_depth_m: float = 80.0
+    init_depth_m: float = 10.0
+    encoder: EncoderConfig = field(default_factory=EncoderConfig)
+    decoder: DecoderConfig = field(default_factory=DecoderConfig)
+    loss: LossConfig = field(default_factory=LossConfig)
+    augment: AugmentConfig = field(default_factory=AugmentConfig)
+    train: TrainConfig = field(default_factory=TrainConfig)
+
+    def __post_init__(self) -> None:
+        w, h = self.image_wh
+        if w <= 0 or h <= 0 or w % 32 or h % 32:
+            raise ValueError(f"image_wh must be positive multiples of 32, got {self.image_wh}")
+        if not 0 < self.min_depth_m < self.init_depth_m < self.max_depth_m:
+            raise ValueError(f"need 0 < min_depth_m < init_depth_m < max_depth_m, got {self.min_depth_m}, "
+                             f"{self.init_depth_m}, {self.max_depth_m}")
+
+
+def depth_config_from_dict(data: dict, where: str = "depth profile") -> DepthConfig:
+    """Build a :class:`DepthConfig` from a mapping."""
+    return config_from_dict(DepthConfig, data, where)
+
+
+def depth_config_to_dict(cfg: DepthConfig) -> dict:
+    """Plain dict that :func:`depth_config_from_dict` reads back."""
+    return config_to_dict(cfg)
+
+
+def load_depth_profile(name_or_path: str | Path) -> DepthConfig:
+    """A packaged depth profile by name (``lite``, ``paper``) or a YAML file."""
+    text_name = str(name_or_path)
+    if text_name in DEPTH_PROFILE_NAMES:
+        ref = resources.files("skyeye_core").joinpath("profiles", f"depth_{text_name}.yaml")
+        where, text = f"profiles/depth_{text_name}.yaml", ref.read_text()
+    else:
+        path = Path(name_or_path)
+        if not path.is_file():
+            raise ConfigError(f"depth profile {text_name!r}: neither a packaged profile {list(DEPTH_PROFILE_NAMES)} nor a file")
+        where, text = str(path), path.read_text()
+    try:
+        data = yaml.safe_load(text) or {}
+    except yaml.YAMLError as exc:
+        raise ConfigError(f"{where}: not valid YAML ({exc})") from None
+    return depth_config_from_dict(data, where)

@@ -1,0 +1,137 @@
+"""Training samples of the depth network from one or more extract directories.
+
+A sample is a target frame and its source frames (``loss.source_offsets`` in extract indices,
+same scene), all resized to the network size, with the intrinsics of that size and the
+relative poses ``T_src_tgt = T_cami_cam0`` (cam0 = target) from the odometry. Images are
+held in memory as uint8 (a 352x96 frame is 100 kB).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+import torch
+
+from ..data.extract import Extract
+from ..errors import InputError
+from ..geometry import relative_T_cami_cam0, resize_intrinsics
+
+__all__ = ["DepthSamples", "flip_batch", "colour_jitter", "load_resized_rgb"]
+
+
+def load_resized_rgb(ex: Extract, i: int, wh: tuple[int, int]) -> np.ndarray:
+    """RGB (H, W, 3) uint8 of frame ``i`` resized to ``wh`` (area interpolation when shrinking)."""
+    rgb = ex.rgb(i)
+    if (rgb.shape[1], rgb.shape[0]) == tuple(wh):
+        return rgb
+    interp = cv2.INTER_AREA if wh[0] < rgb.shape[1] else cv2.INTER_LINEAR
+    return cv2.resize(rgb, tuple(wh), interpolation=interp)
+
+
+@dataclass
+class DepthSamples:
+    """All samples of a set of extracts.
+
+    Attributes:
+        images: (N, 3, H, W) uint8 every used frame.
+        targets: (M,) index into ``images`` of each sample's target.
+        sources: (M, S) indices into ``images``.
+        K: (M, 3, 3) float32 intrinsics at the network size.
+        T_src_tgt: (M, S, 4, 4) float32.
+        names: per sample ``"<extract>:<frame>"``.
+    """
+
+    images: torch.Tensor
+    targets: torch.Tensor
+    sources: torch.Tensor
+    K: torch.Tensor
+    T_src_tgt: torch.Tensor
+    names: list
+
+    def __len__(self) -> int:
+        return int(self.targets.shape[0])
+
+    @classmethod
+    def from_extracts(cls, paths, image_wh: tuple[int, int], offsets: tuple[int, ...], progress=None) -> "DepthSamples":
+        """Collect every frame whose source frames exist in the same scene.
+
+        Raises:
+            InputError: no frame of the extracts has all its source frames.
+        """
+        imgs: list[np.ndarray] = []
+        tgt, srcs, Ks, Ts, names = [], [], [], [], []
+        for p in paths:
+            ex = Extract(p)
+            slot: dict[int, int] = {}
+
+            def get(i: int) -> int:
+                if i not in slot:
+                    slot[i] = len(imgs)
+                    imgs.append(load_resized_rgb(ex, i, image_wh).transpose(2, 0, 1))
+                    if progress is not None:
+                        progress.update(1)
+                return slot[i]
+
+            fr = ex.frames
+            for f in fr:
+                idx = [f.index + o for o in offsets]
+                if any(j < 0 or j >= len(fr) or fr[j].scene != f.scene for j in idx):
+                    continue
+                tgt.append(get(f.index))
+                srcs.append([get(j) for j in idx])
+                Ks.append(resize_intrinsics(ex.K_of(f.index), ex.image_wh, image_wh))
+                Ts.append([relative_T_cami_cam0(f.T_odom_cam, fr[j].T_odom_cam) for j in idx])
+                names.append(f"{ex.root}:{f.index}")
+        if not tgt:
+            raise InputError(f"{', '.join(map(str, paths))}: no frame has its source frames {list(offsets)} in the same scene; "
+                             "expected consecutive frames (is the extract too short or --every too large?)")
+        return cls(
+            images=torch.from_numpy(np.stack(imgs)),
+            targets=torch.tensor(tgt, dtype=torch.long),
+            sources=torch.tensor(srcs, dtype=torch.long),
+            K=torch.tensor(np.array(Ks), dtype=torch.float32),
+            T_src_tgt=torch.tensor(np.array(Ts), dtype=torch.float32),
+            names=names,
+        )
+
+    def batch(self, ids: torch.Tensor) -> dict[str, torch.Tensor]:
+        """``target (B, 3, H, W)`` and ``sources (B, S, 3, H, W)`` float [0, 1], ``K``, ``T_src_tgt``."""
+        t = self.images[self.targets[ids]].float() / 255.0
+        s = self.images[self.sources[ids]].float() / 255.0
+        return {"target": t, "sources": s, "K": self.K[ids].clone(), "T_src_tgt": self.T_src_tgt[ids].clone()}
+
+
+def flip_batch(batch: dict[str, torch.Tensor], which: torch.Tensor) -> dict[str, torch.Tensor]:
+    """Mirror the samples ``which`` (B,) bool left-right: images, ``cx -> W - 1 - cx`` and the
+    poses conjugated by ``F = diag(-1, 1, 1, 1)`` (the mirrored world moves mirrored)."""
+    if not bool(which.any()):
+        return batch
+    out = dict(batch)
+    w = batch["target"].shape[-1]
+    out["target"] = torch.where(which[:, None, None, None], batch["target"].flip(-1), batch["target"])
+    out["sources"] = torch.where(which[:, None, None, None, None], batch["sources"].flip(-1), batch["sources"])
+    K = batch["K"].clone()
+    K[which, 0, 2] = (w - 1) - K[which, 0, 2]
+    out["K"] = K
+    F4 = torch.diag(torch.tensor([-1.0, 1.0, 1.0, 1.0]))
+    T = batch["T_src_tgt"].clone()
+    T[which] = F4 @ T[which] @ F4
+    out["T_src_tgt"] = T
+    return out
+
+
+def colour_jitter(images: torch.Tensor, amount: float, gen: torch.Generator) -> torch.Tensor:
+    """Brightness, contrast and saturation jitter (one draw per sample) of ``(B, 3, H, W)`` in [0, 1]."""
+    b = images.shape[0]
+
+    def draw():
+        return 1.0 + (torch.rand(b, 1, 1, 1, generator=gen) * 2 - 1) * amount
+
+    x = images * draw()
+    mean = x.mean(dim=(1, 2, 3), keepdim=True)
+    x = (x - mean) * draw() + mean
+    grey = x.mean(dim=1, keepdim=True)
+    x = (x - grey) * draw() + grey
+    return x.clamp(0, 1)

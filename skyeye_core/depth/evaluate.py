@@ -1,0 +1,109 @@
+"""``eval_depth``: predicted depth (``depth_pred/``) against ``depth_gt/``, metric (no median scaling).
+
+Per-image metrics averaged over the images (the KITTI / Monodepth2 protocol), plus the same
+over all pixels pooled, and abs rel / delta<1.25 per distance band. GT pixels count where
+``min_depth_m < gt <= max_depth_m``; predictions are clipped to that range.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+
+from ..data.extract import Extract
+from ..data.files import atomic_write_bytes, atomic_write_json
+from ..errors import InputError
+from .metrics import METRIC_NAMES, depth_metrics
+
+__all__ = ["eval_depth", "markdown_table", "DEFAULT_BANDS_M"]
+
+DEFAULT_BANDS_M = ((0.0, 10.0), (10.0, 20.0), (20.0, 40.0), (40.0, 80.0))
+
+
+def _pooled(rows: list[dict]) -> dict:
+    n = sum(r["pixels"] for r in rows)
+    out = {}
+    for k in METRIC_NAMES:
+        if k in ("rmse", "rmse_log"):
+            out[k] = float(np.sqrt(sum(r[k] ** 2 * r["pixels"] for r in rows) / n))
+        else:
+            out[k] = float(sum(r[k] * r["pixels"] for r in rows) / n)
+    return out
+
+
+def markdown_table(result: dict) -> str:
+    """The Markdown table of :func:`eval_depth`'s result."""
+    names = ("abs_rel", "sq_rel", "rmse", "rmse_log", "a1", "a2", "a3")
+    heads = ("abs rel", "sq rel", "RMSE (m)", "RMSE log", "δ<1.25", "δ<1.25²", "δ<1.25³")
+    lines = ["| | " + " | ".join(heads) + " |", "|---" * (len(heads) + 1) + "|"]
+    for label, key in (("per-image mean", "mean"), ("pixels pooled", "pooled")):
+        lines.append(f"| {label} | " + " | ".join(f"{result[key][k]:.3f}" for k in names) + " |")
+    lines.append("")
+    lines.append("| distance band | pixels | abs rel | δ<1.25 |")
+    lines.append("|---|---|---|---|")
+    for b in result["bands"]:
+        if b["pixels"]:
+            lines.append(f"| {b['min_m']:g}-{b['max_m']:g} m | {b['pixels']} | {b['abs_rel']:.3f} | {b['a1']:.3f} |")
+    lines.append("")
+    lines.append(f"{result['images']} images, GT {result['min_depth_m']:g}-{result['max_depth_m']:g} m, metric (no median scaling).")
+    return "\n".join(lines) + "\n"
+
+
+def eval_depth(extract_dir: str | Path, out: str | Path | None = None, min_depth_m: float = 1e-3,
+               max_depth_m: float = 80.0, bands=DEFAULT_BANDS_M, log=print) -> dict:
+    """Score ``depth_pred/`` against ``depth_gt/``; writes ``out`` (default DIR/depth_eval.json) and a
+    ``.md`` beside it, prints the table, returns the result dict.
+
+    Raises:
+        InputError: no frame has both a prediction and GT.
+    """
+    ex = Extract(extract_dir)
+    rows, band_rows = [], [[] for _ in bands]
+    for f in ex.frames:
+        gt = ex.depth_gt(f.index)
+        if gt is None:
+            continue
+        pred = ex.depth_pred(f.index)
+        if pred is None:
+            continue
+        if pred.shape != gt.shape:
+            raise InputError(f"{ex.path('depth_pred', f.index)}: shape {pred.shape}, expected the GT's {gt.shape}")
+        m = depth_metrics(pred, gt, min_depth_m, max_depth_m)
+        if m is None:
+            continue
+        rows.append(m)
+        for k, (lo, hi) in enumerate(bands):
+            g = np.where((gt > lo) & (gt <= hi), gt, 0.0)
+            mb = depth_metrics(pred, g, max(lo, min_depth_m), min(hi, max_depth_m))
+            if mb:
+                band_rows[k].append(mb)
+    n_gt = sum(1 for f in ex.frames if f.has.get("depth_gt"))
+    if not rows:
+        why = "no depth_gt/ in the extract" if n_gt == 0 else "no depth_pred/ for the frames with GT (run skyeye predict-depth)"
+        raise InputError(f"{ex.root}: nothing to evaluate: {why}")
+    result = {
+        "extract": str(ex.root),
+        "images": len(rows),
+        "images_with_gt": n_gt,
+        "min_depth_m": min_depth_m,
+        "max_depth_m": max_depth_m,
+        "median_scaling": False,
+        "mean": {k: float(np.mean([r[k] for r in rows])) for k in METRIC_NAMES},
+        "pooled": _pooled(rows),
+        "bands": [
+            {"min_m": lo, "max_m": hi, "pixels": sum(r["pixels"] for r in br),
+             **({k: _pooled(br)[k] for k in ("abs_rel", "a1")} if br else {})}
+            for (lo, hi), br in zip(bands, band_rows)
+        ],
+    }
+    src = ex.root / "depth_pred" / "_source.json"
+    if src.is_file():
+        result["prediction_source"] = json.loads(src.read_text())
+    out = Path(out) if out else ex.root / "depth_eval.json"
+    atomic_write_json(out, result)
+    table = markdown_table(result)
+    atomic_write_bytes(out.with_suffix(".md"), table.encode())
+    log(table)
+    return result

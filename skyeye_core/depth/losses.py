@@ -1,0 +1,154 @@
+"""Monodepth2-style photometric losses with known relative poses (no pose network).
+
+Conventions: images ``(B, 3, H, W)`` float in [0, 1]; depth ``(B, 1, H, W)`` z-depth in metres;
+intrinsics ``K (B, 3, 3)`` in pixels of that image (pixel centres at integers, as in
+:mod:`skyeye_core.geometry.camera`); ``T_src_tgt (B, 4, 4)`` carries target-camera points into
+the source camera (``T_cami_cam0`` with cam0 = target, DESIGN.md section 4). Sampling uses
+``grid_sample(align_corners=False)`` with normalised ``x = (2u + 1) / W - 1``.
+"""
+
+from __future__ import annotations
+
+import torch
+import torch.nn.functional as F
+
+__all__ = [
+    "pixel_grid",
+    "warp_source",
+    "ssim_loss",
+    "photometric_error",
+    "smoothness_loss",
+    "reprojection_losses",
+    "depth_loss",
+]
+
+_INVALID = 10.0  # photometric error assigned where a warp leaves the source image
+
+
+def pixel_grid(h: int, w: int, device=None, dtype=torch.float32) -> torch.Tensor:
+    """Homogeneous pixel coordinates ``(3, H*W)`` (u, v, 1), row-major."""
+    v, u = torch.meshgrid(torch.arange(h, device=device, dtype=dtype), torch.arange(w, device=device, dtype=dtype), indexing="ij")
+    return torch.stack([u.reshape(-1), v.reshape(-1), torch.ones(h * w, device=device, dtype=dtype)])
+
+
+def warp_source(src: torch.Tensor, depth_tgt: torch.Tensor, K: torch.Tensor, T_src_tgt: torch.Tensor,
+                eps: float = 1e-3) -> tuple[torch.Tensor, torch.Tensor]:
+    """Resample the source image at the target pixels' projections.
+
+    Every target pixel is back-projected with its depth, moved into the source camera with
+    ``T_src_tgt`` and projected with ``K``.
+
+    Returns:
+        ``(warped (B, C, H, W), valid (B, 1, H, W) bool)``: valid where the point lies in front of
+        the source camera and projects inside the source image.
+    """
+    b, _, h, w = depth_tgt.shape
+    pix = pixel_grid(h, w, depth_tgt.device, depth_tgt.dtype)  # (3, HW)
+    rays = torch.linalg.solve(K, pix.unsqueeze(0).expand(b, 3, h * w))  # K^-1 [u v 1]
+    p_tgt = rays * depth_tgt.reshape(b, 1, h * w)
+    p_src = T_src_tgt[:, :3, :3] @ p_tgt + T_src_tgt[:, :3, 3:4]
+    z = p_src[:, 2:3]
+    uvw = K @ p_src
+    zc = z.clamp(min=eps)
+    u = uvw[:, 0:1] / zc
+    v = uvw[:, 1:2] / zc
+    hs, ws = src.shape[-2:]
+    gx = (2.0 * u + 1.0) / ws - 1.0
+    gy = (2.0 * v + 1.0) / hs - 1.0
+    grid = torch.stack([gx, gy], dim=-1).reshape(b, h, w, 2)
+    warped = F.grid_sample(src, grid, mode="bilinear", padding_mode="border", align_corners=False)
+    valid = (z > eps) & (gx.abs() <= 1.0) & (gy.abs() <= 1.0)
+    return warped, valid.reshape(b, 1, h, w)
+
+
+def ssim_loss(x: torch.Tensor, y: torch.Tensor) -> torch.Tensor:
+    """``(1 - SSIM) / 2`` per pixel and channel over 3x3 windows (reflection padded), in [0, 1]."""
+    c1, c2 = 0.01 ** 2, 0.03 ** 2
+    x = F.pad(x, (1, 1, 1, 1), mode="reflect")
+    y = F.pad(y, (1, 1, 1, 1), mode="reflect")
+    mx, my = F.avg_pool2d(x, 3, 1), F.avg_pool2d(y, 3, 1)
+    sx = F.avg_pool2d(x * x, 3, 1) - mx * mx
+    sy = F.avg_pool2d(y * y, 3, 1) - my * my
+    sxy = F.avg_pool2d(x * y, 3, 1) - mx * my
+    num = (2 * mx * my + c1) * (2 * sxy + c2)
+    den = (mx * mx + my * my + c1) * (sx + sy + c2)
+    return ((1 - num / den) / 2).clamp(0, 1)
+
+
+def photometric_error(pred: torch.Tensor, target: torch.Tensor, ssim_weight: float = 0.85) -> torch.Tensor:
+    """``alpha (1 - SSIM) / 2 + (1 - alpha) |pred - target|``, channel mean -> ``(B, 1, H, W)``."""
+    l1 = (pred - target).abs().mean(1, keepdim=True)
+    if ssim_weight == 0:
+        return l1
+    return ssim_weight * ssim_loss(pred, target).mean(1, keepdim=True) + (1 - ssim_weight) * l1
+
+
+def smoothness_loss(disp: torch.Tensor, image: torch.Tensor) -> torch.Tensor:
+    """Edge-aware smoothness of the mean-normalised disparity ``(B, 1, h, w)`` against ``image`` (B, 3, h, w)."""
+    d = disp / (disp.mean(dim=(2, 3), keepdim=True) + 1e-7)
+    dx = (d[..., :, :-1] - d[..., :, 1:]).abs()
+    dy = (d[..., :-1, :] - d[..., 1:, :]).abs()
+    ix = (image[..., :, :-1] - image[..., :, 1:]).abs().mean(1, keepdim=True)
+    iy = (image[..., :-1, :] - image[..., 1:, :]).abs().mean(1, keepdim=True)
+    return (dx * torch.exp(-ix)).mean() + (dy * torch.exp(-iy)).mean()
+
+
+def reprojection_losses(target: torch.Tensor, sources: torch.Tensor, depth: torch.Tensor, K: torch.Tensor,
+                        T_src_tgt: torch.Tensor, ssim_weight: float = 0.85) -> torch.Tensor:
+    """Photometric error of each source warped into the target: ``(B, S, H, W)``.
+
+    Args:
+        target: (B, 3, H, W); sources: (B, S, 3, H, W); depth: (B, 1, H, W) metres;
+        K: (B, 3, 3); T_src_tgt: (B, S, 4, 4).
+    Pixels whose warp leaves the source image get a large constant error, so the per-pixel
+    minimum prefers another source (or the identity term of the auto-mask).
+    """
+    errs = []
+    for s in range(sources.shape[1]):
+        warped, valid = warp_source(sources[:, s], depth, K, T_src_tgt[:, s])
+        e = photometric_error(warped, target, ssim_weight)
+        errs.append(torch.where(valid, e, torch.full_like(e, _INVALID)))
+    return torch.cat(errs, dim=1)
+
+
+def depth_loss(sig: dict[int, torch.Tensor], to_depth, target: torch.Tensor, sources: torch.Tensor, K: torch.Tensor,
+               T_src_tgt: torch.Tensor, cfg) -> tuple[torch.Tensor, dict[str, float]]:
+    """The multi-scale self-supervised objective.
+
+    Each scale's sigmoid disparity is upsampled to full resolution (Monodepth2 v2), turned into
+    metres with ``to_depth`` and used to warp every source; the per-pixel minimum over the
+    sources (and, with auto-masking, over the un-warped sources plus a tiny noise) is averaged;
+    edge-aware smoothness at the scale's own resolution is added with weight
+    ``smoothness_weight / 2^scale``. Returns ``(loss, stats)`` with stats ``photometric``,
+    ``smoothness`` and ``automask_frac`` (share of pixels where a static source won).
+
+    Args:
+        sig: {scale: (B, 1, H / 2^s, W / 2^s)} sigmoid disparities.
+        cfg: a :class:`skyeye_core.depth.config.LossConfig`.
+    """
+    h, w = target.shape[-2:]
+    identity = None
+    if cfg.automask:
+        identity = torch.cat([photometric_error(sources[:, s], target, cfg.ssim_weight) for s in range(sources.shape[1])], 1)
+        identity = identity + torch.randn_like(identity) * 1e-5
+    total = target.new_zeros(())
+    photo_sum, smooth_sum, masked = 0.0, 0.0, 0.0
+    for scale, s in sig.items():
+        full = s if s.shape[-2:] == (h, w) else F.interpolate(s, size=(h, w), mode="bilinear", align_corners=False)
+        reproj = reprojection_losses(target, sources, to_depth(full), K, T_src_tgt, cfg.ssim_weight)
+        if not cfg.min_reprojection:
+            reproj = reproj.mean(1, keepdim=True)
+        if identity is not None:
+            combined = torch.cat([identity, reproj], dim=1)
+            best, idx = combined.min(dim=1)
+            masked += float((idx < identity.shape[1]).float().mean())
+        else:
+            best = reproj.min(dim=1).values
+        photo = best.mean()
+        img_s = target if scale == 0 else F.interpolate(target, size=s.shape[-2:], mode="area")
+        smooth = smoothness_loss(s, img_s)
+        total = total + photo + cfg.smoothness_weight * smooth / (2 ** scale)
+        photo_sum += float(photo.detach())
+        smooth_sum += float(smooth.detach())
+    n = len(sig)
+    return total / n, {"photometric": photo_sum / n, "smoothness": smooth_sum / n, "automask_frac": masked / n}

@@ -1,0 +1,78 @@
+"""``predict_depth``: write ``depth_pred/NNNNNN.npy`` (float16 metres) for every frame of an extract.
+
+The network runs at its profile size; the full-scale disparity is resized bilinearly to the
+extract image size before it is inverted. ``depth_pred/_source.json`` names the checkpoint;
+a rerun with the same checkpoint skips frames already written (resume), another checkpoint
+needs ``overwrite``.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from ..data.extract import Extract
+from ..data.files import atomic_write_json, write_depth_npy
+from ..errors import InputError
+from .checkpoint import load_depth_model
+from .dataset import load_resized_rgb
+
+__all__ = ["predict_depth", "checkpoint_digest"]
+
+
+def checkpoint_digest(path: str | Path) -> str:
+    """SHA-256 (first 16 hex digits) of a checkpoint file."""
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()[:16]
+
+
+def predict_depth(extract_dir: str | Path, checkpoint: str | Path, batch_size: int = 8, overwrite: bool = False,
+                  num_threads: int | None = None, progress: bool = True, log=print) -> int:
+    """Predict depth for every frame; returns the number of files written."""
+    before = torch.get_num_threads()
+    if num_threads:
+        torch.set_num_threads(int(num_threads))
+    try:
+        return _predict(extract_dir, checkpoint, batch_size, overwrite, progress, log)
+    finally:
+        torch.set_num_threads(before)
+
+
+def _predict(extract_dir, checkpoint, batch_size: int, overwrite: bool, progress: bool, log) -> int:
+    ex = Extract(extract_dir)
+    net, cfg, state = load_depth_model(checkpoint)
+    if not state.get("complete"):
+        log(f"{checkpoint}: warning: checkpoint of an unfinished training run (step {state['step']} of {state['total_steps']})")
+    out_dir = ex.root / "depth_pred"
+    out_dir.mkdir(exist_ok=True)
+    meta_path = out_dir / "_source.json"
+    meta = {"checkpoint": str(checkpoint), "digest": checkpoint_digest(checkpoint), "profile": cfg.name, "step": state["step"]}
+    if meta_path.is_file() and not overwrite:
+        prev = json.loads(meta_path.read_text())
+        if prev.get("digest") != meta["digest"]:
+            raise InputError(f"{out_dir}: holds predictions of another checkpoint ({prev.get('checkpoint')}); pass --overwrite")
+    atomic_write_json(meta_path, meta)
+    todo = [f.index for f in ex.frames if overwrite or not ex.path("depth_pred", f.index).is_file()]
+    from tqdm import tqdm
+
+    h, w = ex.image_wh[1], ex.image_wh[0]
+    written = 0
+    with torch.no_grad(), tqdm(total=len(todo), desc="predict-depth", unit="img", disable=not progress, file=sys.stderr) as bar:
+        for k in range(0, len(todo), batch_size):
+            ids = todo[k: k + batch_size]
+            x = torch.from_numpy(np.stack([load_resized_rgb(ex, i, cfg.image_wh).transpose(2, 0, 1) for i in ids])).float() / 255.0
+            depth = net.predict_depth(x, out_hw=(h, w))[:, 0].numpy()
+            for i, d in zip(ids, depth):
+                write_depth_npy(ex.path("depth_pred", i), d)
+                written += 1
+            bar.update(len(ids))
+    log(f"{out_dir}: {written} depth maps written ({len(ex) - len(todo)} already there)")
+    return written

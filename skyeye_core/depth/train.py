@@ -1,0 +1,204 @@
+"""``train_depth``: self-supervised metric depth from extract directories (``skyeye train-depth``).
+
+Adam with a step decay, the multi-scale photometric loss of :mod:`.losses` with the odometry
+poses, checkpoints every ``train.checkpoint_every`` steps (atomic; rerunning with the same
+``out`` resumes from the last one), and a loss curve written next to the checkpoint as
+``<out stem>.curve.json``. An optional validation extract with ``depth_gt/`` adds abs rel and
+delta<1.25 to the curve at every checkpoint.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from ..config import replace_config
+from ..data.files import atomic_write_json
+from ..errors import InputError
+from .checkpoint import load_checkpoint, save_checkpoint
+from .config import DepthConfig, depth_config_to_dict, load_depth_profile
+from .dataset import DepthSamples, colour_jitter, flip_batch, load_resized_rgb
+from .losses import depth_loss
+from .metrics import depth_metrics
+from .network import build_depth_net
+
+__all__ = ["TrainResult", "train_depth", "curve_path"]
+
+
+@dataclass(frozen=True)
+class TrainResult:
+    checkpoint: Path
+    steps: int
+    final_loss: float
+    elapsed_s: float
+    curve: list
+    already_complete: bool = False
+
+
+def curve_path(out: str | Path) -> Path:
+    """Where the loss curve of checkpoint ``out`` is written."""
+    out = Path(out)
+    return out.with_name(out.stem + ".curve.json")
+
+
+def _val_frames(paths, limit: int = 24):
+    from ..data.extract import Extract
+
+    items = []
+    for p in paths:
+        ex = Extract(p)
+        idx = [f.index for f in ex.frames if f.has.get("depth_gt")]
+        if not idx:
+            raise InputError(f"{p}: validation extract has no depth_gt/ frames")
+        step = max(1, len(idx) // max(1, limit // len(paths)))
+        items += [(ex, i) for i in idx[::step][: max(1, limit // len(paths))]]
+    return items
+
+
+def _validate(net, cfg: DepthConfig, val) -> dict:
+    net.eval()
+    rows = []
+    with torch.no_grad():
+        for ex, i in val:
+            rgb = load_resized_rgb(ex, i, cfg.image_wh)
+            x = torch.from_numpy(rgb.transpose(2, 0, 1).copy()).float()[None] / 255.0
+            gt = ex.depth_gt(i)
+            pred = net.predict_depth(x, out_hw=gt.shape)[0, 0].numpy()
+            m = depth_metrics(pred, gt)
+            if m:
+                rows.append(m)
+    net.train()
+    if not rows:
+        return {}
+    return {k: float(np.mean([r[k] for r in rows])) for k in ("abs_rel", "a1")}
+
+
+def train_depth(extracts, profile: str | Path | DepthConfig, out: str | Path, steps: int | None = None,
+                val: list | None = None, overwrite: bool = False, num_threads: int | None = None,
+                progress: bool = True, log=print) -> TrainResult:
+    """Train the depth network on the frames of ``extracts`` and save it to ``out``.
+
+    Args:
+        extracts: extract directories (every frame with its source frames in the same scene).
+        profile: ``lite`` / ``paper`` / a YAML path / a DepthConfig.
+        out: checkpoint path; an unfinished checkpoint there with the same profile is resumed.
+        steps: override ``train.steps``.
+        val: extract directories with depth_gt/ to score at each checkpoint (curve only).
+        overwrite: start from scratch even when ``out`` exists.
+        num_threads: torch threads (default ``train.num_threads``; 0 = torch's default).
+    """
+    cfg = profile if isinstance(profile, DepthConfig) else load_depth_profile(profile)
+    if steps is not None:
+        cfg = replace_config(cfg, {"train": {**depth_config_to_dict(cfg)["train"], "steps": int(steps)}})
+    threads = cfg.train.num_threads if num_threads is None else num_threads
+    before = torch.get_num_threads()
+    if threads:
+        torch.set_num_threads(int(threads))
+    try:
+        return _train(extracts, cfg, Path(out), val, overwrite, progress, log)
+    finally:
+        torch.set_num_threads(before)
+
+
+def _train(extracts, cfg: DepthConfig, out: Path, val, overwrite: bool, progress: bool, log) -> TrainResult:
+    tc = cfg.train
+    extracts = [Path(e) for e in extracts]
+    if not extracts:
+        raise InputError("no extract directory given")
+    state = None
+    if out.exists() and not overwrite:
+        state = load_checkpoint(out)
+        if state["config"] != depth_config_to_dict(cfg):
+            raise InputError(f"{out}: checkpoint of another profile/config; choose another --out or pass --overwrite")
+        if state.get("complete"):
+            log(f"{out}: already trained ({state['step']} steps); nothing to do")
+            return TrainResult(out, state["step"], state["curve"][-1]["loss"] if state["curve"] else math.nan,
+                               state.get("elapsed_s", 0.0), state["curve"], already_complete=True)
+    from tqdm import tqdm
+
+    with tqdm(desc="load frames", unit="img", disable=not progress, leave=False, file=sys.stderr) as bar:
+        data = DepthSamples.from_extracts(extracts, cfg.image_wh, cfg.loss.source_offsets, progress=bar)
+    val_items = _val_frames([Path(v) for v in val]) if val else None
+    total = tc.steps or max(1, tc.epochs * math.ceil(len(data) / tc.batch_size))
+    torch.manual_seed(tc.seed)
+    net = build_depth_net(cfg)
+    opt = torch.optim.Adam(net.parameters(), lr=tc.lr, weight_decay=tc.weight_decay)
+    gen = torch.Generator().manual_seed(tc.seed)
+    step, curve, elapsed0 = 0, [], 0.0
+    perm, pos = torch.randperm(len(data), generator=gen), 0
+    if state is not None:
+        net.load_state_dict(state["model"])
+        opt.load_state_dict(state["optimizer"])
+        step, curve, elapsed0 = state["step"], list(state["curve"]), state.get("elapsed_s", 0.0)
+        gen.set_state(state["rng"]["gen"])
+        torch.set_rng_state(state["rng"]["torch"])
+        perm, pos = state["rng"]["perm"], state["rng"]["pos"]
+        if len(perm) != len(data):
+            raise InputError(f"{out}: checkpoint was trained on {len(perm)} samples, the extracts now give {len(data)}")
+        log(f"{out}: resuming at step {step} of {total}")
+    log(f"train-depth: {len(data)} samples from {len(extracts)} extract(s), {total} steps of {tc.batch_size}, "
+        f"input {cfg.image_wh[0]}x{cfg.image_wh[1]}, {sum(p.numel() for p in net.parameters()) / 1e6:.2f} M params")
+    net.train()
+    decay_step = int(tc.lr_decay_at * total)
+    t_start = time.perf_counter()
+    acc: dict[str, list] = {"loss": [], "photometric": [], "smoothness": [], "automask_frac": []}
+
+    def snapshot(complete: bool) -> None:
+        elapsed = elapsed0 + time.perf_counter() - t_start
+        save_checkpoint(out, {
+            "config": depth_config_to_dict(cfg), "model": net.state_dict(), "optimizer": opt.state_dict(),
+            "step": step, "total_steps": total, "complete": complete, "curve": curve, "elapsed_s": elapsed,
+            "rng": {"gen": gen.get_state(), "torch": torch.get_rng_state(), "perm": perm, "pos": pos}, "extracts": [str(e) for e in extracts],
+        })
+        atomic_write_json(curve_path(out), {"profile": cfg.name, "steps": total, "elapsed_s": elapsed, "curve": curve})
+
+    with tqdm(total=total, initial=step, desc="train-depth", unit="step", disable=not progress, file=sys.stderr) as bar:
+        while step < total:
+            for g in opt.param_groups:
+                g["lr"] = tc.lr * (tc.lr_decay if step >= decay_step else 1.0)
+            if pos + tc.batch_size > len(perm):
+                perm, pos = torch.randperm(len(data), generator=gen), 0
+            ids = perm[pos: pos + tc.batch_size]
+            pos += tc.batch_size
+            batch = data.batch(ids)
+            if cfg.augment.flip:
+                batch = flip_batch(batch, torch.rand(len(ids), generator=gen) < 0.5)
+            inp = batch["target"]
+            if cfg.augment.colour_jitter > 0:
+                jit = colour_jitter(inp, cfg.augment.colour_jitter, gen)
+                keep = (torch.rand(len(ids), generator=gen) < 0.5)[:, None, None, None]
+                inp = torch.where(keep, jit, inp)
+            sig = net(inp)
+            loss, stats = depth_loss(sig, net.depth, batch["target"], batch["sources"], batch["K"], batch["T_src_tgt"], cfg.loss)
+            if not torch.isfinite(loss):
+                raise FloatingPointError(f"train-depth: loss is {float(loss)} at step {step}; lower train.lr")
+            opt.zero_grad(set_to_none=True)
+            loss.backward()
+            opt.step()
+            step += 1
+            acc["loss"].append(float(loss.detach()))
+            for k in ("photometric", "smoothness", "automask_frac"):
+                acc[k].append(stats[k])
+            bar.update(1)
+            if step % tc.log_every == 0 or step == total:
+                point = {"step": step, **{k: float(np.mean(v)) for k, v in acc.items()}, "lr": opt.param_groups[0]["lr"],
+                         "elapsed_s": round(elapsed0 + time.perf_counter() - t_start, 2)}
+                acc = {k: [] for k in acc}
+                if val_items and (step % tc.checkpoint_every == 0 or step == total):
+                    point.update({f"val_{k}": v for k, v in _validate(net, cfg, val_items).items()})
+                curve.append(point)
+                bar.set_postfix(loss=f"{point['loss']:.4f}")
+            if step % tc.checkpoint_every == 0 and step < total:
+                snapshot(False)
+    snapshot(True)
+    elapsed = elapsed0 + time.perf_counter() - t_start
+    final = curve[-1]["loss"] if curve else math.nan
+    log(f"{out}: {step} steps in {elapsed:.0f} s, final loss {final:.4f}; curve in {curve_path(out)}")
+    return TrainResult(out, step, final, elapsed, curve)

@@ -1,0 +1,25 @@
+"""``skyeye train-depth``: train the self-supervised metric depth network on extract directories."""
+
+from __future__ import annotations
+
+NAME = "train-depth"
+HELP = "train the self-supervised depth network (photometric loss, odometry poses) on extract directories"
+
+
+def add_arguments(p) -> None:
+    p.add_argument("extracts", nargs="+", metavar="DIR", help="extract directories (skyeye extract)")
+    p.add_argument("--profile", default="lite", metavar="P", help="depth profile: lite, paper or a YAML file (default lite)")
+    p.add_argument("--out", required=True, metavar="CKPT", help="checkpoint to write (resumed when it exists unfinished)")
+    p.add_argument("--steps", type=int, metavar="N", help="override the profile's train.steps")
+    p.add_argument("--val", nargs="+", metavar="DIR", help="extracts with depth_gt/ scored at each checkpoint (curve only)")
+    p.add_argument("--threads", type=int, metavar="N", help="torch threads (default: the profile's train.num_threads)")
+    p.add_argument("--overwrite", action="store_true", help="start from scratch even if CKPT exists")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+
+
+def run(args) -> int:
+    from skyeye_core.depth.train import train_depth
+
+    train_depth(args.extracts, args.profile, args.out, steps=args.steps, val=args.val, overwrite=args.overwrite,
+                num_threads=args.threads, progress=not args.no_progress)
+    return 0

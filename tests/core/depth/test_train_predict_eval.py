@@ -1,0 +1,108 @@
+"""Depth training lowers the loss, resumes from its checkpoint; predict and eval round trip."""
+
+import json
+
+import numpy as np
+import pytest
+import torch
+
+from scene import write_corridor_extract
+from skyeye_core.config import config_to_dict
+from skyeye_core.data import Extract
+from skyeye_core.data.files import write_depth_npy
+from skyeye_core.depth import losses as losses_mod
+from skyeye_core.depth.config import depth_config_from_dict, load_depth_profile
+from skyeye_core.depth.evaluate import eval_depth
+from skyeye_core.depth.predict import predict_depth
+from skyeye_core.depth.train import curve_path, train_depth
+from skyeye_core.errors import InputError
+
+QUIET = dict(progress=False, log=lambda *a: None)
+
+
+def tiny_profile(steps: int, **train):
+    d = config_to_dict(load_depth_profile("lite"))
+    d["name"] = "depth_test"
+    d["image_wh"] = [64, 32]
+    d["max_depth_m"] = 60.0
+    d["encoder"].update(backbone="mobilenet_v3_small", neck_channels=16, fusion_channels=8, out_channels=16)
+    d["decoder"]["channels"] = [16, 8, 8]
+    d["augment"] = {"flip": True, "colour_jitter": 0.0}
+    d["train"].update(**{"steps": steps, "batch_size": 4, "lr": 1e-3, "checkpoint_every": 10, "log_every": 10,
+                         "num_threads": 1, **train})
+    return depth_config_from_dict(d)
+
+
+@pytest.fixture(scope="module")
+def corridor(tmp_path_factory):
+    return write_corridor_extract(tmp_path_factory.mktemp("ex") / "corridor", n=12)
+
+
+def test_packaged_profiles_load():
+    lite, paper = load_depth_profile("lite"), load_depth_profile("paper")
+    assert lite.image_wh == (352, 96) and paper.encoder.backbone == "efficientnet_b3"
+    assert paper.loss.ssim_weight == 0.85 and paper.train.lr == 1e-4
+
+
+def test_a_few_hundred_steps_lower_the_loss(corridor, tmp_path):
+    res = train_depth([corridor], tiny_profile(150, batch_size=2), tmp_path / "d.pt", **QUIET)
+    losses = [p["loss"] for p in res.curve]
+    assert res.steps == 150 and len(losses) == 15
+    assert np.mean(losses[-3:]) < 0.85 * np.mean(losses[:2])
+    curve = json.loads(curve_path(tmp_path / "d.pt").read_text())
+    assert curve["curve"][-1]["step"] == 150
+    again = train_depth([corridor], tiny_profile(150, batch_size=2), tmp_path / "d.pt", **QUIET)
+    assert again.already_complete
+
+
+def test_training_resumes_from_its_checkpoint(corridor, tmp_path, monkeypatch):
+    ref = train_depth([corridor], tiny_profile(20), tmp_path / "ref.pt", **QUIET)
+    real = losses_mod.depth_loss
+    calls = {"n": 0}
+
+    def dying(*a, **k):
+        calls["n"] += 1
+        if calls["n"] == 15:
+            raise KeyboardInterrupt
+        return real(*a, **k)
+
+    import skyeye_core.depth.train as train_mod
+
+    monkeypatch.setattr(train_mod, "depth_loss", dying)
+    with pytest.raises(KeyboardInterrupt):
+        train_depth([corridor], tiny_profile(20), tmp_path / "cut.pt", **QUIET)
+    monkeypatch.setattr(train_mod, "depth_loss", real)
+    logs = []
+    res = train_depth([corridor], tiny_profile(20), tmp_path / "cut.pt", progress=False, log=logs.append)
+    assert any("resuming at step 10" in line for line in logs)
+    assert [p["step"] for p in res.curve] == [10, 20]
+    assert res.curve[-1]["loss"] == pytest.approx(ref.curve[-1]["loss"], rel=1e-4)
+    with pytest.raises(InputError, match="another profile"):
+        train_depth([corridor], tiny_profile(30), tmp_path / "cut.pt", **QUIET)
+
+
+def test_predict_then_eval(corridor, tmp_path, capsys):
+    ckpt = tmp_path / "d.pt"
+    train_depth([corridor], tiny_profile(10), ckpt, **QUIET)
+    assert predict_depth(corridor, ckpt, **QUIET) == 12
+    ex = Extract(corridor)
+    pred = ex.depth_pred(3)
+    assert pred.shape == (32, 64) and np.load(ex.path("depth_pred", 3)).dtype == np.float16
+    assert np.all((pred >= 0.09) & (pred <= 60.1))
+    assert predict_depth(corridor, ckpt, **QUIET) == 0  # resume: nothing left to do
+    res = eval_depth(corridor, log=print)
+    assert res["images"] == 12 and 0 <= res["mean"]["a1"] <= 1
+    assert "abs rel" in capsys.readouterr().out
+    assert (corridor / "depth_eval.md").read_text().startswith("| | abs rel")
+
+
+def test_eval_known_answer(tmp_path):
+    ex_dir = write_corridor_extract(tmp_path / "c", n=3, wh=(32, 16))
+    ex = Extract(ex_dir)
+    for f in ex.frames:
+        write_depth_npy(ex.path("depth_pred", f.index), ex.depth_gt(f.index) * 1.1)
+    res = eval_depth(ex_dir, log=lambda *a: None)
+    assert res["mean"]["abs_rel"] == pytest.approx(0.1, abs=2e-3)  # float16 storage
+    assert res["mean"]["a1"] == 1.0 and res["median_scaling"] is False
+    with pytest.raises(InputError, match="nothing to evaluate"):
+        eval_depth(write_corridor_extract(tmp_path / "d", n=2, wh=(32, 16)), log=lambda *a: None)
