@@ -1,6 +1,0 @@
-"""Make the bag helpers of this directory importable."""
-
-import sys
-from pathlib import Path
-
-sys.path.insert(0, str(Path(__file__).resolve().parent))
