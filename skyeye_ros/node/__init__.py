@@ -4,6 +4,7 @@ Modules, one job each:
 
 * :mod:`.params`: declared, described and validated parameters -> a frozen ``NodeParams``.
 * :mod:`.rejects`: why a frame was rejected, and a per-reason throttled error log.
+* :mod:`.inputs`: Image / CompressedImage / CameraInfo messages -> frames and intrinsics.
 * :mod:`.sync`: CameraInfo cache keyed by stamp (``exact`` | ``latest`` matching).
 * :mod:`.slot`: the one-slot latest-frame buffer and the worker thread.
 * :mod:`.preprocess`: resize to the model input size with rescaled intrinsics.

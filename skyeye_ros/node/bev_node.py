@@ -149,32 +149,42 @@ class SkyEyeBevNode(LifecycleNode):
         return super().on_configure(state)
 
     def on_activate(self, state: LifecycleState) -> TransitionCallbackReturn:
-        from sensor_msgs.msg import CameraInfo, CompressedImage, Image
-
         ret = super().on_activate(state)  # enables the lifecycle publishers first
         if ret != _SUCCESS:
             return ret
+        try:
+            topic = self._start_streaming()
+        except Exception as exc:  # noqa: BLE001 - rclpy would swallow it silently
+            self.get_logger().error(f"cannot activate: {type(exc).__name__}: {exc}")
+            self._stop_streaming()
+            super().on_deactivate(state)
+            return _FAILURE
+        info = f" and {self._cache_topic}" if self.params.intrinsics_source == "camera_info" else ""
+        self.get_logger().info(f"active: subscribed to {topic}{info}")
+        return _SUCCESS
+
+    def _start_streaming(self) -> str:
+        """Subscriptions, worker thread, diagnostics timer; returns the image topic."""
+        from sensor_msgs.msg import CameraInfo, CompressedImage, Image
+
         p = self.params
         qos_opts = QoSOverridingOptions.with_default_policies
         if p.image_transport == "compressed":
-            topic = self.resolve_topic_name(COMPRESSED_TOPIC)
-            self._subs.append(self.create_subscription(
-                CompressedImage, COMPRESSED_TOPIC, lambda m: self._on_image(m, topic, frame_from_compressed),
-                SENSOR_QOS, qos_overriding_options=qos_opts()))
+            topic, msg_type, to_frame = self.resolve_topic_name(COMPRESSED_TOPIC), CompressedImage, frame_from_compressed
+            name = COMPRESSED_TOPIC
         else:
-            topic = self.resolve_topic_name(IMAGE_TOPIC)
-            self._subs.append(self.create_subscription(
-                Image, IMAGE_TOPIC, lambda m: self._on_image(m, topic, frame_from_image),
-                SENSOR_QOS, qos_overriding_options=qos_opts()))
+            topic, msg_type, to_frame = self.resolve_topic_name(IMAGE_TOPIC), Image, frame_from_image
+            name = IMAGE_TOPIC
+        self._subs.append(self.create_subscription(
+            msg_type, name, lambda m: self._on_image(m, topic, to_frame), SENSOR_QOS,
+            qos_overriding_options=qos_opts()))
         if p.intrinsics_source == "camera_info":
             self._subs.append(self.create_subscription(
                 CameraInfo, INFO_TOPIC, self._on_camera_info, SENSOR_QOS, qos_overriding_options=qos_opts()))
         self._worker = Worker(self._slot, self._process, self._on_worker_error)
         self._worker.start()
         self._diag_timer = self.create_timer(p.diagnostics_period_s, self._publish_diagnostics)
-        self.get_logger().info(f"active: subscribed to {topic}"
-                               + (f" and {self._cache_topic}" if p.intrinsics_source == "camera_info" else ""))
-        return _SUCCESS
+        return topic
 
     @property
     def _cache_topic(self) -> str:

@@ -30,7 +30,6 @@ from .params import NodeParams
 
 __all__ = ["GridEncoder", "BevMessages", "T_frame_cam_from_params"]
 
-UNKNOWN_ID = 255
 
 
 def T_frame_cam_from_params(params: NodeParams) -> np.ndarray:
