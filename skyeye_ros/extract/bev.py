@@ -20,9 +20,12 @@ NAMED_GRIDS: dict[str, GridSpec] = {"paper": PAPER_GRID, "lite": LITE_GRID}
 def grid_of_occupancy(info: dict) -> str:
     """Name of the known grid an OccupancyGrid ``info`` (from ``occupancy_to_bev``) is on."""
     R = np.asarray(info["T_frame_occgrid"])[:3, :3]
-    if not np.allclose(R, R_CAM_OCCGRID, atol=1e-4):
+    # the grid may be levelled (camera pitch/roll undone), but not turned: its forward axis has
+    # no optical-x component and stays within 30 degrees of the nominal layout
+    angle = np.degrees(np.arccos(np.clip((np.trace(R_CAM_OCCGRID.T @ R) - 1) / 2, -1, 1)))
+    if abs(R[0, 0]) > 1e-3 or angle > 30.0:
         raise InputError(f"bev_gt OccupancyGrid origin orientation {np.round(R, 3).tolist()} is not the camera-optical "
-                         "ground-plane layout of DESIGN.md section 4 (grid +x = optical +z)")
+                         "ground-plane layout of DESIGN.md section 4 (grid +x = optical +z, optionally levelled)")
     for name, g in NAMED_GRIDS.items():
         if (info["width"], info["height"]) == g.bev_shape_zx and abs(info["resolution"] - g.bev_cell_m) < 1e-5:
             return name

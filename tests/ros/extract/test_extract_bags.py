@@ -9,7 +9,7 @@ import sys
 import numpy as np
 import pytest
 
-from bagmaker import K, MS, T_BASE_CAM, WH, T_odom_base, image_of, labels_of, make_bag
+from xt_bagmaker import K, MS, T_BASE_CAM, WH, T_odom_base, image_of, labels_of, make_bag
 from skyeye_core.data import Extract, ExtractConfig
 from skyeye_core.errors import InputError
 from skyeye_ros.cli import main as cli_main
@@ -118,7 +118,7 @@ def test_two_bags_are_two_scenes(tmp_path):
 
 
 def test_truncated_bag_keeps_frames_before_the_damage(tmp_path, monkeypatch):
-    import bagmaker
+    import xt_bagmaker as bagmaker
 
     monkeypatch.setattr(bagmaker, "WH", (96, 48))  # big frames: several 1 MB chunks
     path, stamps = make_bag(tmp_path / "b", n=80, with_depth=True)
