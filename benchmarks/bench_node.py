@@ -258,8 +258,20 @@ def main() -> int:
     model, model_kind = get_model(args)
     from skyeye_core.export.runtime import OnnxBevModel
 
-    md = OnnxBevModel(model, num_threads=1, prefer_gpu=False).metadata
+    bare = OnnxBevModel(model, num_threads=1, prefer_gpu=False)
+    md = bare.metadata
     mw, mh = md.image_wh
+    from skyeye_core.export.onnx_export import default_intrinsics
+
+    img = np.random.default_rng(0).integers(0, 256, (mh, mw, 3), dtype=np.uint8)
+    bare.run(img, default_intrinsics((mw, mh)))
+    run_ms = []
+    for _ in range(10):
+        t = time.perf_counter()
+        bare.run(img, default_intrinsics((mw, mh)))
+        run_ms.append((time.perf_counter() - t) * 1e3)
+    del bare
+    load_before = os.getloadavg()
     ctx = Context()
     rclpy.init(context=ctx)
     scenarios = {}
@@ -280,6 +292,8 @@ def main() -> int:
         "python": platform.python_version(),
         "model": str(model), "model_kind": model_kind, "profile": md.profile, "model_input_wh": [mw, mh],
         "grid_zx": list(md.grid.bev_shape_zx),
+        "model_run_alone_ms_1thread": {"p50": pct(run_ms, 50), "min": round(min(run_ms), 2)},
+        "load_average_1min": {"before": round(load_before[0], 2), "after": round(os.getloadavg()[0], 2)},
         "scenarios": scenarios,
         "overhead_parts_no_dds": overhead_parts(model),
         "targets": {"node_overhead_ms_at_704x192": 5.0, "node_peak_rss_mb_lite": 1536.0},

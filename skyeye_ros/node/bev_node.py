@@ -170,13 +170,11 @@ class SkyEyeBevNode(LifecycleNode):
         p = self.params
         qos_opts = QoSOverridingOptions.with_default_policies
         if p.image_transport == "compressed":
-            topic, msg_type, to_frame = self.resolve_topic_name(COMPRESSED_TOPIC), CompressedImage, frame_from_compressed
-            name = COMPRESSED_TOPIC
+            topic, msg_type, to_frame = self.compressed_topic(), CompressedImage, frame_from_compressed
         else:
             topic, msg_type, to_frame = self.resolve_topic_name(IMAGE_TOPIC), Image, frame_from_image
-            name = IMAGE_TOPIC
         self._subs.append(self.create_subscription(
-            msg_type, name, lambda m: self._on_image(m, topic, to_frame), SENSOR_QOS,
+            msg_type, topic, lambda m: self._on_image(m, topic, to_frame), SENSOR_QOS,
             qos_overriding_options=qos_opts()))
         if p.intrinsics_source == "camera_info":
             self._subs.append(self.create_subscription(
@@ -185,6 +183,16 @@ class SkyEyeBevNode(LifecycleNode):
         self._worker.start()
         self._diag_timer = self.create_timer(p.diagnostics_period_s, self._publish_diagnostics)
         return topic
+
+    def compressed_topic(self) -> str:
+        """``<resolved image topic>/compressed`` (image_transport naming), so ``-r image:=/cam/image_raw``
+        alone also moves the compressed input; an explicit ``-r image/compressed:=...`` wins."""
+        from rclpy.expand_topic_name import expand_topic_name
+
+        resolved = self.resolve_topic_name(COMPRESSED_TOPIC)
+        if resolved != expand_topic_name(COMPRESSED_TOPIC, self.get_name(), self.get_namespace()):
+            return resolved
+        return self.resolve_topic_name(IMAGE_TOPIC) + "/compressed"
 
     @property
     def _cache_topic(self) -> str:

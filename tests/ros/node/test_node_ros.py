@@ -171,6 +171,27 @@ def test_compressed_input_works(setup):
     assert stamp_ns(grid.header.stamp) == stamp_ns(t)
 
 
+def test_compressed_topic_follows_the_image_remap_like_image_transport(ros, models):
+    ns = ros.namespace("remap")
+    node = SkyEyeBevNode(namespace=ns, context=ros.context, cli_args=["--ros-args", "-r", "image:=/cam9/image_raw"],
+                         parameter_overrides=[Parameter("model", value=models["known"])])
+    try:
+        assert node.compressed_topic() == "/cam9/image_raw/compressed"
+    finally:
+        node.destroy_node()
+    node = SkyEyeBevNode(namespace=ns, context=ros.context,
+                         cli_args=["--ros-args", "-r", "image/compressed:=/other/jpeg"])
+    try:
+        assert node.compressed_topic() == "/other/jpeg"
+    finally:
+        node.destroy_node()
+    node = SkyEyeBevNode(namespace=ns, context=ros.context)
+    try:
+        assert node.compressed_topic() == f"{ns}/image/compressed"
+    finally:
+        node.destroy_node()
+
+
 def test_image_is_resized_to_the_model_input_with_rescaled_intrinsics(setup, models):
     # The 'fx' model's confidence is fx/1000 of the intrinsics it is fed; threshold 0.5.
     node, probe = setup({"model": models["fx"], "confidence_threshold": 0.5})
