@@ -1,7 +1,7 @@
 """Export a :class:`~skyeye_core.model.skyeye.SkyEyeNet` to the ONNX contract of DESIGN.md section 4.
 
 Graph inputs: ``image`` uint8 ``(1, H, W, 3)`` RGB and ``intrinsics`` float32 ``(1, 3, 3)`` in pixels
-of that image, H and W dynamic. Inside: ``/ 255``, the ImageNet normalisation (in the encoder),
+of that image, H and W dynamic (65 ... 4096 / 8192 px; multiples of 32 keep the feature grid exact). Inside: ``/ 255``, the ImageNet normalisation (in the encoder),
 the network, softmax over classes. Outputs: ``bev_classes`` uint8 ``(1, Z, X)``,
 ``bev_confidence`` float32 ``(1, Z, X)`` (softmax probability of the chosen class) and, with
 ``with_logits``, ``bev_logits`` float32 ``(1, C, Z, X)``; tensor view. ``metadata_props['skyeye']``
@@ -26,9 +26,10 @@ from ..config import config_to_dict
 from ..geometry.camera import make_K
 from .metadata import METADATA_KEY, ModelMetadata
 
-__all__ = ["ONNX_OPSET", "BevExportGraph", "export_onnx", "default_intrinsics", "metadata_for"]
+__all__ = ["ONNX_OPSET", "BevExportGraph", "export", "export_onnx", "default_intrinsics", "metadata_for"]
 
 ONNX_OPSET = 20
+MIN_DYNAMIC_SIZE = 65  # smallest image height/width the dynamic graph accepts
 
 
 def default_intrinsics(image_wh: tuple[int, int]) -> np.ndarray:
@@ -88,6 +89,8 @@ def export_onnx(net: nn.Module, out_path: str | os.PathLike, image_wh: tuple[int
     out_path = Path(out_path)
     out_path.parent.mkdir(parents=True, exist_ok=True)
     w, h = image_wh or net.cfg.image_wh
+    if dynamic and min(w, h) < MIN_DYNAMIC_SIZE:
+        raise ValueError(f"export example size {w}x{h}: both sides must be >= {MIN_DYNAMIC_SIZE} px for a dynamic graph")
     model = copy.deepcopy(net).to("cpu").eval()
     graph = BevExportGraph(model, with_logits).eval()
     image = torch.randint(0, 256, (1, h, w, 3), dtype=torch.uint8)
@@ -95,7 +98,9 @@ def export_onnx(net: nn.Module, out_path: str | os.PathLike, image_wh: tuple[int
     names = ["bev_classes", "bev_confidence"] + (["bev_logits"] if with_logits else [])
     shapes = None
     if dynamic:
-        dim_h, dim_w = torch.export.Dim("height", min=32, max=4096), torch.export.Dim("width", min=32, max=8192)
+        # >= 65 px: the stride-64 level (P6) must be wider than 1, or torch.export specialises it to 1.
+        dim_h = torch.export.Dim("height", min=MIN_DYNAMIC_SIZE, max=4096)
+        dim_w = torch.export.Dim("width", min=MIN_DYNAMIC_SIZE, max=8192)
         shapes = {"image": {1: dim_h, 2: dim_w}, "intrinsics": None}
     tmp = out_path.with_name(f".{out_path.name}.tmp-{os.getpid()}")
     try:
@@ -116,3 +121,47 @@ def export_onnx(net: nn.Module, out_path: str | os.PathLike, image_wh: tuple[int
         if tmp.exists():
             tmp.unlink()
     return out_path
+
+
+def export(checkpoint: str | os.PathLike | None, out: str | os.PathLike, profile: str | None = None,
+           image_wh: tuple[int, int] | None = None, with_logits: bool = False, random_init: bool = False,
+           seed: int = 0) -> Path:
+    """``skyeye export``: a checkpoint (or a random-init network of ``profile``) -> ONNX file.
+
+    Args:
+        checkpoint: a :func:`~skyeye_core.model.checkpoint.save_checkpoint` file; None with ``random_init``.
+        out: the ``.onnx`` path.
+        profile: profile name/YAML; required with ``random_init``; with a checkpoint it must
+            match the checkpoint's profile name when given.
+        image_wh: (W, H) of the example input (the graph is dynamic in H, W anyway); default the profile's.
+        with_logits: add the ``bev_logits`` output.
+        random_init: export an untrained network (weights seeded by ``seed``, BatchNorm statistics
+            calibrated on noise images) for tests and timing.
+    """
+    from ..errors import InputError
+    from ..model.checkpoint import load_checkpoint
+    from ..model.config import load_profile
+    from ..model.skyeye import SkyEyeNet, calibrate_batchnorm
+
+    if (checkpoint is None) == (not random_init):
+        raise InputError("give either a CHECKPOINT or --random-init (not both)")
+    extra: dict = {}
+    if random_init:
+        if not profile:
+            raise InputError("--random-init needs --profile (paper, lite or a YAML file)")
+        torch.manual_seed(seed)
+        net = SkyEyeNet(load_profile(profile))
+        w, h = image_wh or net.cfg.image_wh
+        gen = torch.Generator().manual_seed(seed)
+        images = torch.rand(2, 3, h, w, generator=gen)
+        K = torch.tensor(default_intrinsics((w, h)), dtype=torch.float32).expand(2, 3, 3)
+        calibrate_batchnorm(net, images, K)
+        extra["weights"] = f"random-init seed {seed}"
+    else:
+        net, _ = load_checkpoint(checkpoint)
+        if profile and profile != net.cfg.name and not Path(profile).is_file():
+            raise InputError(f"checkpoint {checkpoint}: profile is {net.cfg.name!r}, not --profile {profile!r}")
+        extra["weights"] = f"checkpoint {Path(checkpoint).name}"
+    if image_wh is not None and (image_wh[0] % 32 or image_wh[1] % 32):
+        raise InputError(f"--size {image_wh[0]}x{image_wh[1]}: width and height must be multiples of 32")
+    return export_onnx(net, out, image_wh=image_wh, with_logits=with_logits, extra=extra)

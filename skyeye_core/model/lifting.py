@@ -182,7 +182,7 @@ class VoxelLifting(nn.Module):
         f = F.grid_sample(feat, uv.view(b, nz * ny, nx, 2), mode="bilinear", padding_mode="border",
                           align_corners=False)  # (B, C, Z*Y, X)
         if R_cam_grid is None:  # depth is constant per slice: mix bins per slice, then sample 2-D
-            per_slice = torch.einsum("zd,bdhw->bzhw", self.slice_weights.to(depth_probs.dtype), depth_probs)
+            per_slice = F.conv2d(depth_probs, self.slice_weights.to(depth_probs.dtype)[:, :, None, None])
             prob = F.grid_sample(per_slice.reshape(b * nz, 1, *depth_probs.shape[-2:]), uv.view(b * nz, ny, nx, 2),
                                  mode="bilinear", padding_mode="border", align_corners=False)
             prob = prob.view(b, 1, nz, ny, nx)
@@ -212,11 +212,12 @@ class VoxelLifting(nn.Module):
         if self.geometry.depth_bin_indexing == "metric":
             zmask = zmask & (z >= self.grid.z_min_m) & (z <= self.grid.z_max_m)
         w_v = w_v * zmask.to(dt).view(1, nz, 1, 1)
-        # Plain matmuls (they export to ONNX MatMul; Einsum is slow in ONNX Runtime).
+        # Broadcast matmuls, no reshapes of the (dynamic) feature size: they export to ONNX MatMul
+        # (Einsum is slow in ONNX Runtime) without shape guards.
         w_u_t = w_u.transpose(-1, -2)  # (B, Z, Wf, X)
-        cols = feat.reshape(b, 1, c * hf, wf) @ w_u_t  # (B, Z, C*Hf, X)
-        f = (w_v.unsqueeze(2) @ cols.view(b, nz, c, hf, nx)).permute(0, 2, 1, 3, 4)  # (B, C, Z, Y, X)
-        per_slice = (self.slice_weights.to(dt) @ depth_probs.reshape(b, -1, hf * wf)).view(b, nz, hf, wf)
+        cols = feat.unsqueeze(2) @ w_u_t.unsqueeze(1)  # (B, C, Z, Hf, X)
+        f = w_v.unsqueeze(1) @ cols  # (B, C, Z, Y, X)
+        per_slice = F.conv2d(depth_probs, self.slice_weights.to(dt)[:, :, None, None])  # (B, Z, Hf, Wf)
         prob = w_v @ per_slice @ w_u_t  # (B, Z, Y, X)
         return f * prob.unsqueeze(1)
 

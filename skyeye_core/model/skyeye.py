@@ -29,7 +29,7 @@ from .fv_head import FvHead
 from .lifting import DepthHead, VoxelLifting, VoxelRefine
 from .sampling import scale_intrinsics_t
 
-__all__ = ["SkyEyeOutput", "Lifted", "SkyEyeNet", "HEADS"]
+__all__ = ["SkyEyeOutput", "Lifted", "SkyEyeNet", "HEADS", "calibrate_batchnorm"]
 
 HEADS = ("fv", "bev")
 
@@ -131,3 +131,27 @@ class SkyEyeNet(nn.Module):
         fv = self.fv_logits(lifted.voxels, lifted, fv_size) if "fv" in heads else None
         bev = self.bev_logits(lifted.voxels) if "bev" in heads else None
         return SkyEyeOutput(fv_logits=fv, bev_logits=bev, depth_probs=lifted.depth_probs, voxels=lifted.voxels)
+
+
+@torch.no_grad()
+def calibrate_batchnorm(net: SkyEyeNet, image: torch.Tensor, K: torch.Tensor) -> SkyEyeNet:
+    """Set every BatchNorm's running statistics from one train-mode pass over ``image`` (B >= 2).
+
+    A randomly initialised network in eval mode has running statistics (0, 1) that do not
+    match its activations (they shrink towards 0 layer by layer), so its outputs are
+    degenerate ties. Calibrating gives an untrained but well-conditioned network for export
+    and timing (``skyeye export --random-init``). Weights are untouched; returns ``net`` in eval mode.
+    """
+    norms = [m for m in net.modules() if isinstance(m, nn.modules.batchnorm._BatchNorm)]
+    momenta = [m.momentum for m in norms]
+    for m in norms:
+        m.reset_running_stats()
+        m.momentum = None  # cumulative average over the calibration pass
+    net.train()
+    try:
+        net(image, K, heads=HEADS)
+    finally:
+        for m, mom in zip(norms, momenta):
+            m.momentum = mom
+        net.eval()
+    return net

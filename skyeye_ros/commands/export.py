@@ -1,0 +1,45 @@
+"""``skyeye export``: checkpoint (or a random-init profile) -> ONNX model with metadata."""
+
+from __future__ import annotations
+
+NAME = "export"
+HELP = "export a checkpoint (or --random-init --profile P) to an ONNX model for the node and replay"
+
+
+def _size(text: str) -> tuple[int, int]:
+    import argparse
+
+    try:
+        w, h = (int(v) for v in text.lower().split("x"))
+        if w > 0 and h > 0:
+            return w, h
+    except ValueError:
+        pass
+    raise argparse.ArgumentTypeError(f"expected WxH (e.g. 704x192), got {text!r}")
+
+
+def add_arguments(p) -> None:
+    p.add_argument("checkpoint", nargs="?", metavar="CHECKPOINT", help="checkpoint file (skyeye train output)")
+    p.add_argument("--random-init", action="store_true", help="export an untrained network of --profile")
+    p.add_argument("--profile", metavar="P", help="profile name (paper, lite) or YAML; needed with --random-init")
+    p.add_argument("--out", required=True, metavar="model.onnx", help="ONNX file to write")
+    p.add_argument("--size", type=_size, metavar="WxH", help="example input size (default: the profile's; "
+                   "the graph accepts any H, W)")
+    p.add_argument("--with-logits", action="store_true", help="add the bev_logits output")
+    p.add_argument("--seed", type=int, default=0, help="seed of --random-init")
+    p.add_argument("--overwrite", action="store_true", help="replace an existing --out")
+
+
+def run(args) -> int:
+    from pathlib import Path
+
+    from skyeye_core.errors import InputError
+    from skyeye_core.export.onnx_export import export
+
+    out = Path(args.out)
+    if out.exists() and not args.overwrite:
+        raise InputError(f"--out {out}: exists (use --overwrite)")
+    path = export(args.checkpoint, out, profile=args.profile, image_wh=args.size, with_logits=args.with_logits,
+                  random_init=args.random_init, seed=args.seed)
+    print(f"wrote {path}")
+    return 0
