@@ -205,14 +205,21 @@ class _Pool:
         return False
 
 
-def agents_at(agents: list[Agent], t_s: float, first_obj_id: int) -> tuple[Prims, Footprints]:
-    """World primitives and footprints of every agent at time ``t_s``."""
-    prims, fps = [], []
-    tt = np.array([t_s])
-    for k, a in enumerate(agents):
-        xy, yaw = a.pose_at(tt)
-        p = a.prims.placed(xy, yaw)
+def agents_at(agents: list[Agent], t_s: float, first_obj_id: int, near_xy: np.ndarray | None = None,
+              radius_m: float = np.inf) -> tuple[Prims, Footprints]:
+    """World primitives (only of agents within ``radius_m`` of ``near_xy``) and footprints (all) at ``t_s``."""
+    if not agents:
+        return Prims.empty(), Footprints.concat([])
+    tt = np.array([float(t_s)])
+    poses = [a.pose_at(tt) for a in agents]
+    xy = np.concatenate([p[0] for p in poses])
+    yaw = np.concatenate([p[1] for p in poses])
+    fps = Footprints(xy, yaw, np.array([a.half_len_m for a in agents]), np.array([a.half_wid_m for a in agents]),
+                     np.array([a.prims.fv_class[0] for a in agents], np.uint8))
+    prims = []
+    keep = np.ones(len(agents), bool) if near_xy is None else np.sum((xy - near_xy) ** 2, axis=1) < radius_m**2
+    for k in np.flatnonzero(keep):
+        p = agents[k].prims.placed(xy[k:k + 1], yaw[k:k + 1])
         p.obj[:] = first_obj_id + k
         prims.append(p)
-        fps.append(Footprints(xy, yaw, np.array([a.half_len_m]), np.array([a.half_wid_m]), a.prims.fv_class[:1].copy()))
-    return Prims.concat(prims), Footprints.concat(fps)
+    return Prims.concat(prims), fps

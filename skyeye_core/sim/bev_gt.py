@@ -12,6 +12,7 @@ from __future__ import annotations
 
 from functools import lru_cache
 
+import cv2
 import numpy as np
 
 from ..classes import FV_TO_BEV, IGNORE_ID
@@ -20,6 +21,8 @@ from .ground import MATERIAL_FV, GroundRaster
 from .objects import Footprints
 
 __all__ = ["levelled_T_odom_cam", "bev_ground_truth"]
+
+_GROUND_BEV_LUT = FV_TO_BEV[MATERIAL_FV]  # raster byte -> BEV class
 
 
 def levelled_T_odom_cam(T_odom_cam: np.ndarray) -> np.ndarray:
@@ -45,9 +48,12 @@ def bev_ground_truth(ground: GroundRaster, footprints: Footprints, T_odom_cam: n
     T = levelled_T_odom_cam(T_odom_cam)
     right, fwd, c = T[:2, 0], T[:2, 2], T[:2, 3]
     xs, zs = grid.bev_centres_m()
-    wx = c[0] + zs[:, None] * fwd[0] + xs[None, :] * right[0]
-    wy = c[1] + zs[:, None] * fwd[1] + xs[None, :] * right[1]
-    bev = FV_TO_BEV[MATERIAL_FV[ground.lookup(wx, wy)]]
+    cell = grid.bev_cell_m
+    # World (x, y) of cell (ix, iz) is affine in (ix, iz): one warp of the ground raster.
+    x0, z0 = grid.x_min_m + 0.5 * cell, grid.z_min_m + 0.5 * cell
+    A = np.array([[right[0] * cell, fwd[0] * cell, c[0] + x0 * right[0] + z0 * fwd[0]],
+                  [right[1] * cell, fwd[1] * cell, c[1] + x0 * right[1] + z0 * fwd[1]]])
+    bev = cv2.LUT(ground.sample_affine(A, grid.bev_shape_zx), _GROUND_BEV_LUT)
     if len(footprints.yaw):
         rel = footprints.center - c
         fx_ = rel @ right  # lateral (x) of each footprint centre
@@ -55,7 +61,6 @@ def bev_ground_truth(ground: GroundRaster, footprints: Footprints, T_odom_cam: n
         heading = np.stack([np.cos(footprints.yaw), np.sin(footprints.yaw)], axis=1)
         ax_x, ax_z = heading @ right, heading @ fwd  # long axis in grid (x, z)
         reach = np.hypot(footprints.half_len, footprints.half_wid)
-        cell = grid.bev_cell_m
         nz, nx = grid.bev_shape_zx
         order = np.argsort(-fz_)  # far first, so nearer objects win shared cells
         for i in order:

@@ -45,6 +45,8 @@ class TownConfig:
     hedge_prob: float = 0.3
     tree_spacing_m: tuple[float, float] = (8.0, 14.0)
     lot_trees_per_block: int = 10
+    backyard_buildings_per_block: int = 3  # second-row buildings inside the blocks
+    backdrop_rows: int = 2  # rows of trees around the edge of the town
     lamp_spacing_m: float = 28.0
 
 

@@ -49,7 +49,7 @@ class GroundRaster:
         return row, col, inside
 
     def lookup(self, x_m: np.ndarray, y_m: np.ndarray) -> np.ndarray:
-        """Raw raster bytes (material | MARK_BIT) at world points; LAWN outside.
+        """Raw raster bytes (material | MARK_BIT) at world points (nearest cell); LAWN outside.
 
         The raster's outermost ring is lawn (build_ground), so clamping indices to the raster
         reads LAWN for every point outside it with a single gather.
@@ -59,6 +59,18 @@ class GroundRaster:
         col = np.clip((np.asarray(x_m) - self.x0_m) * inv + 0.5, 0, cols - 1).astype(np.int64)
         row = np.clip((np.asarray(y_m) - self.y0_m) * inv + 0.5, 0, rows - 1).astype(np.int64)
         return self.data.ravel()[row * cols + col]
+
+    def sample_affine(self, A: np.ndarray, shape_hw: tuple[int, int]) -> np.ndarray:
+        """Raster bytes on a grid: output pixel (col j, row i) reads world ``A @ (j, i, 1)`` (A (2, 3)).
+
+        One ``cv2.warpAffine`` (nearest); LAWN outside the raster.
+        """
+        inv = 1.0 / self.res_m
+        M = np.asarray(A, dtype=np.float64) * inv
+        M[0, 2] -= self.x0_m * inv
+        M[1, 2] -= self.y0_m * inv
+        return cv2.warpAffine(self.data, M, (int(shape_hw[1]), int(shape_hw[0])), flags=cv2.INTER_NEAREST | cv2.WARP_INVERSE_MAP,
+                              borderMode=cv2.BORDER_CONSTANT, borderValue=LAWN)
 
     def to_px(self, xy_m: np.ndarray) -> np.ndarray:
         """World points (N, 2) -> fixed-point OpenCV coordinates (N, 2) int32."""

@@ -14,7 +14,8 @@ from .ground import FOOTPRINT, FORECOURT, LAWN, ROAD, SIDEWALK, VERGE, GroundRas
 from .objects import BOX, CYLINDER, ELLIPSOID, Footprints, Material, Prims, prims_from_rows, bike_template, car_template
 from .roads import Road, RoadNetwork
 
-__all__ = ["place_buildings", "place_vegetation", "place_lamps", "place_parked", "side_frame"]
+__all__ = ["place_buildings", "place_backyard_buildings", "place_vegetation", "place_backdrop", "place_lamps", "place_parked",
+           "side_frame"]
 
 _PLASTER = np.array([
     (0.82, 0.78, 0.70), (0.75, 0.72, 0.68), (0.86, 0.84, 0.80), (0.70, 0.55, 0.45), (0.62, 0.62, 0.62),
@@ -95,9 +96,52 @@ def place_buildings(net: RoadNetwork, ground: GroundRaster, rng: np.random.Gener
     return buildings, hedges
 
 
-def _tree(xy: np.ndarray, rng: np.random.Generator) -> Prims:
-    r = rng.uniform(1.8, 3.4)
-    rz = r * rng.uniform(0.85, 1.25)
+def place_backyard_buildings(net: RoadNetwork, ground: GroundRaster, rng: np.random.Generator, cfg: TownConfig) -> list[Prims]:
+    """Second-row buildings inside the blocks, aligned with the nearest street, clear of everything."""
+    pts = np.concatenate([r.pts for r in net.roads])
+    heads = np.concatenate([np.arctan2(*np.gradient(r.pts, axis=0)[:, ::-1].T) for r in net.roads])
+    lo, hi = pts.min(0) - cfg.margin_m * 0.6, pts.max(0) + cfg.margin_m * 0.6
+    blocks = (cfg.nodes_xy[0] + 1) * (cfg.nodes_xy[1] + 1)
+    out: list[Prims] = []
+    for _ in range(cfg.backyard_buildings_per_block * blocks * 6):
+        if len(out) >= cfg.backyard_buildings_per_block * blocks:
+            break
+        xy = rng.uniform(lo, hi)
+        yaw = float(heads[np.argmin(np.sum((pts - xy) ** 2, axis=1))])
+        w, d = rng.uniform(*cfg.building_width_m), rng.uniform(*cfg.building_depth_m)
+        vals = ground.polygon_values(_rect(xy, yaw, w / 2 + 2.5, d / 2 + 2.5))
+        if vals.size == 0 or np.any(vals != LAWN):
+            continue
+        fh = rng.uniform(*cfg.floor_height_m)
+        height = int(rng.integers(cfg.building_floors[0], cfg.building_floors[1] + 2)) * fh + rng.uniform(0.3, 1.2)
+        ground.fill_polygon(_rect(xy, yaw, w / 2, d / 2), FOOTPRINT)
+        colour = _PLASTER[rng.integers(len(_PLASTER))] * rng.uniform(0.85, 1.08)
+        out.append(_box(xy, 0.0, yaw, w / 2, d / 2, height, Material.FACADE, "building", colour, (rng.uniform(2.3, 3.8), fh)))
+    return out
+
+
+def place_backdrop(ground: GroundRaster, rng: np.random.Generator, rows: int) -> list[Prims]:
+    """Rows of trees along the edge of the town (a forest edge instead of an empty horizon)."""
+    h, w = ground.data.shape
+    lo = np.array([ground.x0_m, ground.y0_m])
+    size = np.array([w, h]) * ground.res_m
+    trees = []
+    for k in range(rows):
+        inset = 7.0 + 6.0 * k
+        corners = np.array([lo + inset, lo + [size[0] - inset, inset], lo + size - inset, lo + [inset, size[1] - inset], lo + inset])
+        for a, b in zip(corners[:-1], corners[1:]):
+            n = int(np.linalg.norm(b - a) / rng.uniform(5.0, 7.0))
+            for f in np.linspace(0.0, 1.0, n, endpoint=False) + rng.uniform(0, 1.0 / max(n, 1)):
+                xy = a + f * (b - a) + rng.normal(0.0, 1.2, 2)
+                core = ground.polygon_values(_rect(xy, 0.0, 1.0, 1.0))
+                if core.size and np.all(core == LAWN):
+                    trees.append(_tree(xy, rng, big=True))
+    return trees
+
+
+def _tree(xy: np.ndarray, rng: np.random.Generator, big: bool = False) -> Prims:
+    r = rng.uniform(3.0, 4.5) if big else rng.uniform(1.8, 3.4)
+    rz = r * rng.uniform(0.85, 1.25) * (1.3 if big else 1.0)
     trunk_h = rng.uniform(2.2, 3.5)
     green = np.array([rng.uniform(0.18, 0.3), rng.uniform(0.33, 0.45), rng.uniform(0.1, 0.18)], np.float32)
     rows = [

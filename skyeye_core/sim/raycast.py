@@ -37,11 +37,16 @@ class Camera:
         fx, fy, cx, cy = self.K[0, 0], self.K[1, 1], self.K[0, 2], self.K[1, 2]
         self.xu = ((np.arange(self.width) - cx) / fx).astype(np.float64)  # (W,)
         self.yv = ((np.arange(self.height) - cy) / fy).astype(np.float64)  # (H,)
+        self._xu32, self._yv32 = self.xu.astype(np.float32), self.yv.astype(np.float32)
 
-    def dirs(self, R: np.ndarray, rows: slice = slice(None), cols: slice = slice(None)) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Components (3 x (h, w)) of ``R @ d`` for the pixel block ``rows x cols``."""
-        xu, yv = self.xu[cols][None, :], self.yv[rows][:, None]
-        return tuple(R[k, 0] * xu + (R[k, 1] * yv + R[k, 2]) for k in range(3))
+    def dirs(self, R: np.ndarray, rows: slice = slice(None), cols: slice = slice(None), f32: bool = False) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Components (3 x (h, w)) of ``R @ d`` for the pixel block ``rows x cols`` (float32 if ``f32``)."""
+        if f32:
+            xu, yv = self._xu32[cols][None, :], self._yv32[rows][:, None]
+            R = [[float(v) for v in row] for row in np.asarray(R)]
+        else:
+            xu, yv = self.xu[cols][None, :], self.yv[rows][:, None]
+        return tuple(R[k][0] * xu + (R[k][1] * yv + R[k][2]) for k in range(3))
 
 
 @dataclass
@@ -171,17 +176,17 @@ def cast_prims(cam: Camera, prims: Prims, buf: Buffers, near_m: float, first_ind
         rows, cols = slice(r0, r1), slice(c0, c1)
         cy, sy = np.cos(prims.yaw[i]), np.sin(prims.yaw[i])
         R_lw = np.array([[cy, sy, 0.0], [-sy, cy, 0.0], [0.0, 0.0, 1.0]])
-        o = R_lw @ (cam.c_w - prims.center[i])
-        d = cam.dirs(R_lw @ cam.R_wc, rows, cols)
-        hx, hy, hz = prims.half[i]
+        o = [float(v) for v in R_lw @ (cam.c_w - prims.center[i])]
+        d = cam.dirs(R_lw @ cam.R_wc, rows, cols, f32=True)
+        hx, hy, hz = (float(v) for v in prims.half[i])
         kind = prims.kind[i]
         with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
             if kind == BOX:
-                tn = np.full(d[0].shape, -np.inf)
-                tf = np.full(d[0].shape, np.inf)
+                tn = np.full(d[0].shape, -np.inf, np.float32)
+                tf = np.full(d[0].shape, np.inf, np.float32)
                 face = np.zeros(d[0].shape, np.int8)
                 for k, hk in enumerate((hx, hy, hz)):
-                    inv = 1.0 / np.where(np.abs(d[k]) < 1e-12, 1e-12, d[k])
+                    inv = 1.0 / np.where(np.abs(d[k]) < 1e-12, np.float32(1e-12), d[k])
                     t1, t2 = (-hk - o[k]) * inv, (hk - o[k]) * inv
                     lo, hi = np.minimum(t1, t2), np.maximum(t1, t2)
                     better = lo > tn
@@ -199,7 +204,7 @@ def cast_prims(cam: Camera, prims: Prims, buf: Buffers, near_m: float, first_ind
                 b = o[0] * d[0] + o[1] * d[1]
                 cc = o[0] ** 2 + o[1] ** 2 - hx * hx
                 disc = b * b - a * cc
-                t = (-b - np.sqrt(np.maximum(disc, 0.0))) / np.maximum(a, 1e-18)
+                t = (-b - np.sqrt(np.maximum(disc, 0.0))) / np.maximum(a, np.float32(1e-18))
                 zt = o[2] + t * d[2]
                 hit = (disc >= 0) & (t > near_m) & (np.abs(zt) <= hz)
                 face = np.zeros(d[0].shape, np.int8)

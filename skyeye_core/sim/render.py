@@ -19,7 +19,7 @@ from ..errors import InputError
 from ..geometry import PAPER_GRID, GridSpec, check_K
 from .bev_gt import bev_ground_truth
 from .ground import MATERIAL_FV
-from .objects import BOX, CYLINDER, Prims
+from .objects import BOX, CYLINDER, Footprints, Prims
 from .raycast import PRIM_GROUND, PRIM_NONE, Camera, cast_ground, cast_prims
 from .shading import box_normal_local, ground_albedo, object_albedo
 from .world import World
@@ -55,11 +55,12 @@ def cull_prims(prims: Prims, cam: Camera, range_m: float) -> np.ndarray:
     return np.flatnonzero(keep)
 
 
-def frame_prims(world: World, cam: Camera, t_s: float) -> Prims:
-    """Static and moving primitives visible to ``cam`` at time ``t_s``."""
+def frame_prims(world: World, cam: Camera, t_s: float) -> tuple[Prims, Footprints]:
+    """Static and moving primitives visible to ``cam`` at time ``t_s``, and every footprint then."""
     rng_m = world.config.render.cull_range_m
-    dyn, _ = world.dynamic_at(t_s)
-    return Prims.concat([world.static.take(cull_prims(world.static, cam, rng_m)), dyn.take(cull_prims(dyn, cam, rng_m))])
+    dyn, dyn_fp = world.dynamic_at(t_s, cam.c_w[:2], rng_m + 15.0)
+    prims = Prims.concat([world.static.take(cull_prims(world.static, cam, rng_m)), dyn.take(cull_prims(dyn, cam, rng_m))])
+    return prims, Footprints.concat([world.static_footprints, dyn_fp])
 
 
 def _validate(T_odom_cam: np.ndarray, K: np.ndarray, image_wh) -> tuple[np.ndarray, np.ndarray, int, int]:
@@ -113,10 +114,10 @@ def render_frame(world: World, T_odom_cam: np.ndarray, K: np.ndarray, image_wh: 
     rcfg = world.config.render
     cam = Camera(T[:3, :3], T[:3, 3], K, W, H)
     buf = cast_ground(cam, world.ground)
-    prims = frame_prims(world, cam, t_s)
+    prims, footprints = frame_prims(world, cam, t_s)
     cast_prims(cam, prims, buf, rcfg.near_m)
-    dx, dy, dz = (a.ravel() for a in cam.dirs(cam.R_wc))
-    t = buf.t.ravel().astype(np.float64)
+    dx, dy, dz = (a.ravel() for a in cam.dirs(cam.R_wc, f32=True))
+    t = buf.t.ravel()
     pid = buf.prim.ravel()
     face = buf.face.ravel()
     far = (pid != PRIM_NONE) & (t > rcfg.max_depth_m)
@@ -126,7 +127,7 @@ def render_frame(world: World, T_odom_cam: np.ndarray, K: np.ndarray, image_wh: 
     normal = np.zeros((n_px, 3), np.float32)
     labels = np.full(n_px, FV_SKY, np.uint8)
     dist = t * np.sqrt(dx * dx + dy * dy + dz * dz)
-    fpx = dist / K[0, 0]
+    fpx = dist / float(K[0, 0])
     g = np.flatnonzero(pid == PRIM_GROUND)
     if g.size:
         raw = buf.ground_raw.ravel()[g]
@@ -142,10 +143,11 @@ def render_frame(world: World, T_odom_cam: np.ndarray, K: np.ndarray, image_wh: 
     o = np.flatnonzero(pid >= 0)
     if o.size:
         idx = pid[o]
-        px = T[0, 3] + t[o] * dx[o] - prims.center[idx, 0]
-        py = T[1, 3] + t[o] * dy[o] - prims.center[idx, 1]
-        lz = T[2, 3] + t[o] * dz[o] - prims.center[idx, 2]
-        c, s = np.cos(prims.yaw[idx]), np.sin(prims.yaw[idx])
+        rel = (T[:3, 3] - prims.center[idx]).astype(np.float32)  # camera relative to the primitive centre
+        px = rel[:, 0] + t[o] * dx[o]
+        py = rel[:, 1] + t[o] * dy[o]
+        lz = rel[:, 2] + t[o] * dz[o]
+        c, s = np.cos(prims.yaw[idx]).astype(np.float32), np.sin(prims.yaw[idx]).astype(np.float32)
         lx, ly = c * px + s * py, -s * px + c * py
         nrm = _normals(prims, idx, face[o], lx, ly, lz)
         normal[o] = nrm
@@ -181,7 +183,6 @@ def render_frame(world: World, T_odom_cam: np.ndarray, K: np.ndarray, image_wh: 
     if rcfg.noise_std > 0:
         img += rng.standard_normal(img.shape, dtype=np.float32) * np.float32(rcfg.noise_std)
     rgb = np.clip(img + 0.5, 0, 255).astype(np.uint8).reshape(H, W, 3)
-    depth = np.where(hit, t, 0.0).astype(np.float32).reshape(H, W)
-    fps = world.footprints_at(t_s)
-    bev = bev_ground_truth(world.ground, fps, T, grid, K, (W, H))
+    depth = np.where(hit, t, np.float32(0.0)).reshape(H, W)
+    bev = bev_ground_truth(world.ground, footprints, T, grid, K, (W, H))
     return RenderedFrame(rgb, labels.reshape(H, W), depth, bev)

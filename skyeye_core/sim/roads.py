@@ -98,11 +98,11 @@ class Path:
     def at(self, s_m: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Positions (N, 2) and headings (N,) rad at arc lengths ``s_m`` (clamped to the path)."""
         s = np.clip(np.asarray(s_m, dtype=np.float64), 0.0, self.s_m[-1])
-        x = np.interp(s, self.s_m, self.pts[:, 0])
-        y = np.interp(s, self.s_m, self.pts[:, 1])
-        tx = np.interp(s, self.s_m, self.tangents[:, 0])
-        ty = np.interp(s, self.s_m, self.tangents[:, 1])
-        return np.stack([x, y], axis=-1), np.arctan2(ty, tx)
+        i = np.clip(np.searchsorted(self.s_m, s, side="right") - 1, 0, len(self.s_m) - 2)
+        f = ((s - self.s_m[i]) / np.maximum(self.s_m[i + 1] - self.s_m[i], 1e-12))[..., None]
+        xy = self.pts[i] * (1 - f) + self.pts[i + 1] * f
+        tan = self.tangents[i] * (1 - f) + self.tangents[i + 1] * f
+        return xy, np.arctan2(tan[..., 1], tan[..., 0])
 
 
 def resample(pts: np.ndarray, step_m: float) -> np.ndarray:

@@ -103,15 +103,23 @@ def object_albedo(material: int, lx, ly, lz, face, half, colour, param, fp, tex:
         sp = span / n_win
         fu = (u / sp) % 1.0
         fv = (v / floor_h) % 1.0
-        shop = ((oid.astype(np.int64) * 2654435761) % 7 == 0) & (v < floor_h)
-        win = (np.abs(fu - 0.5) < 0.24) & (fv > 0.28) & (fv < 0.8) & (v > 0.6) & (v < 2 * half[:, 2] - 0.7)
+        oid64 = oid.astype(np.int64)
+        half_w = 0.17 + 0.12 * ((oid64 * 40503) % 97) / 97.0  # window width varies per building
+        cell = (oid64 * 73856093) ^ (np.floor(u / sp).astype(np.int64) * 19349663) ^ (np.floor(v / floor_h).astype(np.int64) * 83492791)
+        rnd = ((cell * 2654435761) % 1000).astype(_F32) / 1000.0  # per-window random in [0, 1)
+        shop = ((oid64 * 2654435761) % 7 == 0) & (v < floor_h)
+        win = (np.abs(fu - 0.5) < half_w) & (fv > 0.28) & (fv < 0.8) & (v > 0.6) & (v < 2 * half[:, 2] - 0.7)
         win |= shop & (np.abs(fu - 0.5) < 0.42) & (v > 0.35) & (v < floor_h - 0.35)
-        frame = (np.abs(fu - 0.5) < 0.28) & (fv > 0.24) & (fv < 0.84) & ~win & (v > 0.6) & (v < 2 * half[:, 2] - 0.7)
+        frame = (np.abs(fu - 0.5) < half_w + 0.04) & (fv > 0.24) & (fv < 0.84) & ~win & (v > 0.6) & (v < 2 * half[:, 2] - 0.7)
         cornice = v > 2 * half[:, 2] - 0.45
         nz = tex.sample(u + sh, v, fp, scale=2.0)
         wall = colour * (1.0 + 0.08 * nz + 0.05 * tex.sample(u * 0.5 - sh, v * 0.5, fp, scale=12.0))[:, None]
         wall = np.where(cornice[:, None], wall * 0.8, wall)
-        glass = (0.16 + 0.1 * tex.sample(u * 0.2 + sh, v * 0.2, fp, scale=30.0))[:, None] * np.array([0.85, 0.95, 1.1], _F32)
+        sky_refl = np.clip((fv - 0.28) / 0.52, 0.0, 1.0)  # brighter towards the top of a pane (sky reflection)
+        level = 0.1 + 0.25 * rnd + 0.12 * sky_refl + 0.06 * tex.sample(u * 0.2 + sh, v * 0.2, fp, scale=30.0)
+        glass = level[:, None] * np.array([0.85, 0.95, 1.12], _F32)
+        curtain = (rnd > 0.7) & (fv < 0.5)
+        glass = np.where(curtain[:, None], np.array([0.62, 0.58, 0.5], _F32) * (0.8 + 0.4 * rnd)[:, None], glass)
         out = np.where(win[:, None], glass, np.where(frame[:, None], np.minimum(wall * 1.25, 0.95), wall))
         w = fade_pattern(np.ones(n, _F32), 0.0, fp, 0.6)  # far facades: blend windows into a mean tone
         mean = 0.65 * wall + 0.35 * glass

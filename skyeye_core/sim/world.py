@@ -16,7 +16,7 @@ from .agents import Agent, EgoPlan, agents_at, make_agents, make_ego_plan
 from .config import SimConfig
 from .ground import GroundRaster, build_ground
 from .objects import Footprints, Prims
-from .placement import place_buildings, place_lamps, place_parked, place_vegetation
+from .placement import place_backdrop, place_backyard_buildings, place_buildings, place_lamps, place_parked, place_vegetation
 from .roads import RoadNetwork, make_network
 from .textures import NoiseTexture, make_noise_texture
 
@@ -49,14 +49,15 @@ class World:
     ego: EgoPlan
     texture: NoiseTexture
 
-    def dynamic_at(self, t_s: float) -> tuple[Prims, Footprints]:
-        """Primitives and footprints of the agents at time ``t_s`` (object ids after the static ones)."""
+    def dynamic_at(self, t_s: float, near_xy: np.ndarray | None = None, radius_m: float = np.inf) -> tuple[Prims, Footprints]:
+        """Agents at time ``t_s``: primitives of those within ``radius_m`` of ``near_xy`` (object
+        ids after the static ones) and the footprints of all."""
         first = int(self.static.obj.max()) + 1 if len(self.static) else 0
-        return agents_at(self.agents, t_s, first)
+        return agents_at(self.agents, t_s, first, near_xy, radius_m)
 
     def footprints_at(self, t_s: float) -> Footprints:
         """Footprints of everything that moves or is parked, at time ``t_s``."""
-        return Footprints.concat([self.static_footprints, self.dynamic_at(t_s)[1]])
+        return Footprints.concat([self.static_footprints, agents_at(self.agents, t_s, 0, np.zeros(2), 0.0)[1]])
 
 
 def _number(parts: list[Prims], first: int) -> tuple[Prims, int]:
@@ -74,7 +75,8 @@ def generate_world(seed: int, config: SimConfig | None = None) -> World:
     net = make_network(rngs[0], cfg.town)
     ground = build_ground(net, rngs[1], cfg.town)
     buildings, hedges = place_buildings(net, ground, rngs[2], cfg.town)
-    trees = place_vegetation(net, ground, rngs[3], cfg.town)
+    buildings += place_backyard_buildings(net, ground, rngs[2], cfg.town)
+    trees = place_vegetation(net, ground, rngs[3], cfg.town) + place_backdrop(ground, rngs[3], cfg.town.backdrop_rows)
     lamps = place_lamps(net, rngs[4], cfg.town)
     parked, parked_fp = place_parked(net, ground, rngs[5], cfg.population, cfg.town.lane_width_m)
     static, _ = _number(buildings + hedges + trees + lamps + parked, 0)
