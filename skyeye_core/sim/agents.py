@@ -128,7 +128,8 @@ def make_agents(net: RoadNetwork, ego: EgoPlan, rng: np.random.Generator, cfg: P
     t = np.arange(0.0, cfg.horizon_s, 0.1)
     exy, eyaw = ego.pose_at(t)
     ego_c = _trajectory_circles(exy, eyaw, np.array([ego.body_offset_m - 1.4, ego.body_offset_m, ego.body_offset_m + 1.4]))
-    pools = {True: _Pool(len(t)), False: _Pool(len(t))}  # road / sidewalk
+    walk_step = 3  # walkers are slow: check them at 0.3 s (with a wider margin)
+    pools = {True: _Pool(len(t)), False: _Pool(len(t[::walk_step]))}  # road / sidewalk
     ego_centre = exy + ego.body_offset_m * np.stack([np.cos(eyaw), np.sin(eyaw)], 1)
     pools[True].add(ego_centre, ego.half_len_m + 0.3, ego_c, ego.half_wid_m + 0.3, always=True)
     lane = net.lane_width_m
@@ -146,7 +147,8 @@ def make_agents(net: RoadNetwork, ego: EgoPlan, rng: np.random.Generator, cfg: P
                 agent = Agent(tpl, L / 2, W / 2, path, speed, float(rng.uniform(0, 60)), False, True)
             elif kind == "person":
                 tpl, (L, W) = person_template(rng)
-                path = _sidewalk_path(net, rng, lambda r: r.outer_m - 0.6)
+                off = rng.uniform(0.45, 0.95)
+                path = _sidewalk_path(net, rng, lambda r: r.outer_m - off)
                 agent = Agent(tpl, 0.25, 0.25, path, rng.uniform(*cfg.walk_speed_mps), float(rng.uniform(0, 400)), True, False)
             else:
                 tpl, (L, W) = cyclist_template(rng)
@@ -155,11 +157,14 @@ def make_agents(net: RoadNetwork, ego: EgoPlan, rng: np.random.Generator, cfg: P
             offs, rad = agent.circles()
             reach = agent.half_len_m + 0.25
             pool = pools[agent.on_road]
+            tt, exy_t = (t, exy) if agent.on_road else (t[::walk_step], exy[::walk_step])
+            if not agent.on_road:
+                rad += 0.2
             for attempt in range(4):  # a later start along the same path may avoid the conflict
                 if attempt:
                     agent.s0_m += float(rng.uniform(20.0, 120.0))
-                xy, yaw = agent.pose_at(t)
-                seen = (xy[:, 0] - exy[:, 0]) ** 2 + (xy[:, 1] - exy[:, 1]) ** 2 < _VISIBLE_M**2  # collisions far away are never seen
+                xy, yaw = agent.pose_at(tt)
+                seen = (xy[:, 0] - exy_t[:, 0]) ** 2 + (xy[:, 1] - exy_t[:, 1]) ** 2 < _VISIBLE_M**2  # collisions far away are never seen
                 if not pool.collides(xy, reach, lambda: _trajectory_circles(xy, yaw, offs), rad, seen):
                     pool.add(xy, reach, _trajectory_circles(xy, yaw, offs), rad)
                     agents.append(agent)

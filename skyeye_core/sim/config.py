@@ -65,7 +65,7 @@ class PopulationConfig:
     truck_speed_mps: tuple[float, float] = (6.0, 10.0)
     walk_speed_mps: tuple[float, float] = (0.9, 1.6)
     cycle_speed_mps: tuple[float, float] = (3.0, 5.5)
-    horizon_s: float = 600.0  # trajectories (and their collision checks) cover this long a drive
+    horizon_s: float = 300.0  # trajectories (and their collision checks) cover this long a drive
 
 
 @dataclass(frozen=True)

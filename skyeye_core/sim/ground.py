@@ -196,15 +196,15 @@ def _markings(g: GroundRaster, net: RoadNetwork, rng: np.random.Generator, cfg: 
         if seg is None:
             continue
         for d in _dashes(seg, 3.0, 6.0, rng.uniform(0, 9)):
-            g.draw_polyline(d, 0.12, 1, marks)
+            g.draw_polyline(d, 0.12, 255, marks)
         nrm = normals_left(seg)
         for side in (-1.0, 1.0):
             edge = seg + side * nrm * (lw - 0.2 if not r.parking else lw)
             if r.parking:
                 for d in _dashes(edge, 1.0, 1.0, 0.0):
-                    g.draw_polyline(d, 0.12, 1, marks)
+                    g.draw_polyline(d, 0.12, 255, marks)
             else:
-                g.draw_polyline(edge, 0.12, 1, marks)
+                g.draw_polyline(edge, 0.12, 255, marks)
         # Stop lines across the right-hand lane and crosswalk stripes at both ends.
         for end, node in ((0, r.a), (-1, r.b)):
             p = seg[end]
@@ -212,11 +212,12 @@ def _markings(g: GroundRaster, net: RoadNetwork, rng: np.random.Generator, cfg: 
             d = d / np.linalg.norm(d)
             n = np.array([-d[1], d[0]])
             lane_side = 1.0 if end == 0 else -1.0  # entering lane is on the right of the driving direction
-            g.draw_polyline(np.array([p, p + lane_side * n * (lw - 0.1)]), 0.35, 1, marks)
+            g.draw_polyline(np.array([p, p + lane_side * n * (lw - 0.1)]), 0.35, 255, marks)
             if rng.random() < cfg.crosswalk_prob:
                 back = -d if end == 0 else d  # towards the intersection
                 c = p + back * 2.0
                 for off in np.arange(-r.half_road_m + 0.5, r.half_road_m - 0.3, 1.0):
                     q = c + n * off
-                    g.draw_polyline(np.array([q - back * 1.5, q + back * 1.5]), 0.5, 1, marks)
-    g.data[(marks > 0) & (g.data == ROAD)] |= MARK_BIT
+                    g.draw_polyline(np.array([q - back * 1.5, q + back * 1.5]), 0.5, 255, marks)
+    on_road = cv2.bitwise_and(cv2.compare(g.data, ROAD, cv2.CMP_EQ), marks)  # 255 where a marking lies on the road
+    cv2.bitwise_or(g.data, MARK_BIT, dst=g.data, mask=on_road)

@@ -8,6 +8,7 @@ population does not move a building.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 
@@ -66,11 +67,26 @@ def _number(parts: list[Prims], first: int) -> tuple[Prims, int]:
     return Prims.concat(parts), first + len(parts)
 
 
-def generate_world(seed: int, config: SimConfig | None = None) -> World:
-    """Build the town for ``seed`` (deterministic: same seed and config, same world)."""
+def generate_world(seed: int, config: SimConfig | None = None, cache: bool = True) -> World:
+    """Build the town for ``seed`` (deterministic: same seed and config, same world).
+
+    The last two worlds are cached per ``(seed, config)`` (generation takes seconds); treat
+    a World as read-only, or pass ``cache=False`` for a private copy.
+    """
     if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
         raise InputError(f"seed: expected a non-negative integer, got {seed!r}")
     cfg = config or SimConfig()
+    if cache:
+        return _cached_world(int(seed), cfg)
+    return _build_world(int(seed), cfg)
+
+
+@lru_cache(maxsize=2)
+def _cached_world(seed: int, cfg: SimConfig) -> World:
+    return _build_world(seed, cfg)
+
+
+def _build_world(seed: int, cfg: SimConfig) -> World:
     rngs = [np.random.default_rng([int(seed), k]) for k in range(8)]
     net = make_network(rngs[0], cfg.town)
     ground = build_ground(net, rngs[1], cfg.town)

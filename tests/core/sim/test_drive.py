@@ -111,7 +111,7 @@ def test_same_inputs_same_frames(world):
     T = make_T(R_BASE_CAM_OPTICAL, [*world.ego.path.pts[40], 1.55])
     K = camera_K((176, 48))
     a = render_frame(world, T, K, (176, 48), 1.0)
-    b = render_frame(generate_world(3, SMALL_TOWN), T, K, (176, 48), 1.0)
+    b = render_frame(generate_world(3, SMALL_TOWN, cache=False), T, K, (176, 48), 1.0)
     for f in ("rgb", "fv_labels", "depth_m", "bev_gt"):
         assert np.array_equal(getattr(a, f), getattr(b, f))
     c = render_frame(world, T, K, (176, 48), 1.1)  # other time: other sensor noise

@@ -16,7 +16,7 @@ def world():
 
 
 def test_same_seed_same_town_other_seed_other_town(world):
-    again = generate_world(3, SMALL_TOWN)
+    again = generate_world(3, SMALL_TOWN, cache=False)
     assert np.array_equal(again.ground.data, world.ground.data)
     assert np.array_equal(again.static.center, world.static.center)
     assert np.array_equal(again.ego.path.pts, world.ego.path.pts)
