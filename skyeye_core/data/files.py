@@ -57,8 +57,22 @@ def atomic_write_json(path: Path, obj, indent: int | None = 1) -> None:
     atomic_write_bytes(Path(path), (json.dumps(obj, indent=indent) + "\n").encode())
 
 
-def _encode_png(arr: np.ndarray, level: int) -> bytes:
-    ok, buf = cv2.imencode(".png", arr, [cv2.IMWRITE_PNG_COMPRESSION, int(level)])
+# zlib strategy / PNG row filter per content (measured on 704x192 frames, see docs/extract_depth.md):
+# photos: SUB filter + Huffman-only coding (2x faster than the default, 10 % smaller);
+# class-id maps: no filter + run-length coding (5x faster); depth: run-length coding.
+_PNG_PARAMS = {
+    "rgb": (cv2.IMWRITE_PNG_STRATEGY_HUFFMAN_ONLY, cv2.IMWRITE_PNG_FILTER_SUB),
+    "labels": (cv2.IMWRITE_PNG_STRATEGY_RLE, cv2.IMWRITE_PNG_FILTER_NONE),
+    "depth": (cv2.IMWRITE_PNG_STRATEGY_RLE, None),
+}
+
+
+def _encode_png(arr: np.ndarray, level: int, content: str) -> bytes:
+    strategy, filt = _PNG_PARAMS[content]
+    params = [cv2.IMWRITE_PNG_COMPRESSION, int(level), cv2.IMWRITE_PNG_STRATEGY, strategy]
+    if filt is not None:
+        params += [cv2.IMWRITE_PNG_FILTER, filt]
+    ok, buf = cv2.imencode(".png", arr, params)
     if not ok:
         raise OSError("PNG encoding failed")
     return buf.tobytes()
@@ -76,7 +90,7 @@ def write_rgb_png(path: Path, rgb: np.ndarray, level: int = 1) -> None:
     """RGB (H, W, 3) uint8 -> PNG."""
     if rgb.ndim != 3 or rgb.shape[2] != 3 or rgb.dtype != np.uint8:
         raise ValueError(f"{path}: expected (H, W, 3) uint8 RGB, got {rgb.shape} {rgb.dtype}")
-    atomic_write_bytes(path, _encode_png(np.ascontiguousarray(rgb[:, :, ::-1]), level))
+    atomic_write_bytes(path, _encode_png(np.ascontiguousarray(rgb[:, :, ::-1]), level, "rgb"))
 
 
 def read_rgb_png(path: Path) -> np.ndarray:
@@ -88,7 +102,7 @@ def write_label_png(path: Path, labels: np.ndarray, level: int = 1) -> None:
     """Class ids (H, W) uint8 -> 8-bit grey PNG."""
     if labels.ndim != 2 or labels.dtype != np.uint8:
         raise ValueError(f"{path}: expected (H, W) uint8 ids, got {labels.shape} {labels.dtype}")
-    atomic_write_bytes(path, _encode_png(np.ascontiguousarray(labels), level))
+    atomic_write_bytes(path, _encode_png(np.ascontiguousarray(labels), level, "labels"))
 
 
 def read_label_png(path: Path) -> np.ndarray:
@@ -101,16 +115,18 @@ def read_label_png(path: Path) -> np.ndarray:
 
 def depth_m_to_mm16(depth_m: np.ndarray) -> np.ndarray:
     """Metres (H, W) float -> uint16 millimetres; NaN/Inf, <= 0 and > 65.535 m become 0 (none)."""
-    d = np.asarray(depth_m, dtype=np.float64)
-    ok = np.isfinite(d) & (d > 0) & (d <= DEPTH_PNG_MAX_M)
-    return np.where(ok, np.rint(np.where(ok, d, 0) * 1000.0), 0).astype(np.uint16)
+    mm = np.rint(np.asarray(depth_m, dtype=np.float64) * 1000.0)
+    with np.errstate(invalid="ignore"):
+        ok = (mm > 0) & (mm <= 65535)  # False for NaN; Inf fails the upper bound
+    mm[~ok] = 0
+    return mm.astype(np.uint16)
 
 
 def write_depth_png(path: Path, depth_m: np.ndarray, level: int = 1) -> None:
     """Depth (H, W) metres -> 16-bit PNG of millimetres (0 = none)."""
     if np.asarray(depth_m).ndim != 2:
         raise ValueError(f"{path}: expected (H, W) depth, got {np.asarray(depth_m).shape}")
-    atomic_write_bytes(path, _encode_png(depth_m_to_mm16(depth_m), level))
+    atomic_write_bytes(path, _encode_png(depth_m_to_mm16(depth_m), level, "depth"))
 
 
 def read_depth_png(path: Path) -> np.ndarray:
