@@ -178,7 +178,7 @@ def run_scenario(ctx, model: Path, name: str, wh: tuple[int, int], rate_hz: floa
             "throughput_hz": round(len(got) / measured_s, 2),
             "e2e_latency_ms": {"p50": pct(lat_ms, 50), "p95": pct(lat_ms, 95), "max": round(max(lat_ms), 2) if lat_ms else None},
             "node_diagnostics": {k: d.get(k) for k in (
-                "latency_p50_ms", "latency_p95_ms", "inference_p50_ms", "inference_p95_ms", "node_overhead_p50_ms",
+                "frames_received", "input_rate_hz", "latency_p50_ms", "latency_p95_ms", "inference_p50_ms", "inference_p95_ms", "node_overhead_p50_ms",
                 "node_overhead_p95_ms", "node_overhead_cpu_p50_ms", "node_overhead_cpu_p95_ms", "frames_dropped_stale", "frames_rejected", "frames_published", "provider")},
             "node_peak_rss_mb": round(rss, 1),
         }
@@ -249,6 +249,7 @@ def main() -> int:
     ap.add_argument("--cache-dir", default="/tmp/skyeye_bench_node", help="where exported models are kept")
     ap.add_argument("--duration", type=float, default=12.0, help="seconds measured per scenario")
     ap.add_argument("--num-threads", type=int, default=1, help="node num_threads (ONNX Runtime intra-op)")
+    ap.add_argument("--only", help="comma-separated scenario tags (native30, native5, double30, native30t2)")
     ap.add_argument("--out", default=str(RESULTS))
     args = ap.parse_args()
 
@@ -274,15 +275,18 @@ def main() -> int:
     load_before = os.getloadavg()
     ctx = Context()
     rclpy.init(context=ctx)
+    plan = [
+        ("native30", f"{mw}x{mh}_30hz", (mw, mh), 30.0, args.num_threads),
+        ("native5", f"{mw}x{mh}_5hz", (mw, mh), 5.0, args.num_threads),
+        ("double30", f"{2 * mw}x{2 * mh}_30hz", (2 * mw, 2 * mh), 30.0, args.num_threads),
+        ("native30t2", f"{mw}x{mh}_30hz_threads2", (mw, mh), 30.0, 2),
+    ]
+    only = set(args.only.split(",")) if args.only else None
     scenarios = {}
     try:
-        scenarios[f"{mw}x{mh}_30hz"] = run_scenario(ctx, model, "native30", (mw, mh), 30.0, args.duration, args.num_threads)
-        scenarios[f"{mw}x{mh}_5hz"] = run_scenario(ctx, model, "native5", (mw, mh), 5.0, args.duration, args.num_threads)
-        scenarios[f"{2 * mw}x{2 * mh}_30hz"] = run_scenario(ctx, model, "double30", (2 * mw, 2 * mh), 30.0,
-                                                            args.duration, args.num_threads)
-        if args.num_threads == 1:
-            scenarios[f"{mw}x{mh}_30hz_threads2"] = run_scenario(ctx, model, "native30t2", (mw, mh), 30.0,
-                                                                 args.duration, 2)
+        for tag, key, wh, rate, threads in plan:
+            if only is None or tag in only:
+                scenarios[key] = run_scenario(ctx, model, tag, wh, rate, args.duration, threads)
     finally:
         rclpy.try_shutdown(context=ctx)
     result = {
