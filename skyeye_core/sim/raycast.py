@@ -113,15 +113,15 @@ _EDGES = np.array([(0, 1), (2, 3), (4, 5), (6, 7), (0, 2), (1, 3), (4, 6), (5, 7
 _SIGNS = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)], np.float64)  # (8, 3)
 
 
-def screen_rects(cam: Camera, prims: Prims, near_m: float) -> tuple[np.ndarray, np.ndarray]:
-    """Pixel rectangles (N, 4) ``r0, r1, c0, c1`` (half-open) of primitives' boxes; valid (N,).
+def screen_rects(cam: Camera, prims: Prims, near_m: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Pixel rectangles (N, 4) ``r0, r1, c0, c1`` (half-open) of primitives' boxes; valid (N,); nearest z (N,).
 
     Box edges that cross the near plane are clipped, so rectangles are exact bounds of the
     visible part of each primitive's bounding box.
     """
     n = len(prims)
     if n == 0:
-        return np.zeros((0, 4), np.int64), np.zeros(0, bool)
+        return np.zeros((0, 4), np.int64), np.zeros(0, bool), np.zeros(0)
     c, s = np.cos(prims.yaw), np.sin(prims.yaw)
     loc = _SIGNS[None] * prims.half[:, None, :]  # (N, 8, 3)
     wx = prims.center[:, None, 0] + c[:, None] * loc[..., 0] - s[:, None] * loc[..., 1]
@@ -149,7 +149,8 @@ def screen_rects(cam: Camera, prims: Prims, near_m: float) -> tuple[np.ndarray, 
     rect = np.stack([np.floor(v0), np.ceil(v1) + 1, np.floor(u0), np.ceil(u1) + 1], axis=1)
     rect = np.clip(rect, [0, 0, 0, 0], [cam.height, cam.height, cam.width, cam.width]).astype(np.int64)
     valid &= (rect[:, 1] > rect[:, 0]) & (rect[:, 3] > rect[:, 2])
-    return rect, valid
+    zmin = np.where(ok, pts[..., 2], np.inf).min(1)
+    return rect, valid, zmin
 
 
 def _bike_mask(x: np.ndarray, z: np.ndarray) -> np.ndarray:
@@ -169,11 +170,19 @@ def _bike_mask(x: np.ndarray, z: np.ndarray) -> np.ndarray:
 
 
 def cast_prims(cam: Camera, prims: Prims, buf: Buffers, near_m: float, first_index: int = 0) -> None:
-    """Intersect ``prims`` with the camera rays and update ``buf`` where they are nearer."""
-    rects, valid = screen_rects(cam, prims, near_m)
-    for i in np.flatnonzero(valid):
+    """Intersect ``prims`` with the camera rays and update ``buf`` where they are nearer.
+
+    Primitives go front to back (by the nearest point of their bounding box), so one whose
+    rectangle is already covered by nearer surfaces is skipped without a ray test.
+    """
+    rects, valid, zmin = screen_rects(cam, prims, near_m)
+    order = np.flatnonzero(valid)
+    order = order[np.argsort(zmin[order], kind="stable")]
+    for i in order:
         r0, r1, c0, c1 = rects[i]
         rows, cols = slice(r0, r1), slice(c0, c1)
+        if zmin[i] >= buf.t[rows, cols].max():
+            continue
         cy, sy = np.cos(prims.yaw[i]), np.sin(prims.yaw[i])
         R_lw = np.array([[cy, sy, 0.0], [-sy, cy, 0.0], [0.0, 0.0, 1.0]])
         o = [float(v) for v in R_lw @ (cam.c_w - prims.center[i])]

@@ -11,6 +11,7 @@ was hit (sky) and beyond ``render.max_depth_m`` (those far pixels are labelled 2
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 
@@ -107,6 +108,33 @@ def _sky(dx, dy, dz, tex) -> np.ndarray:
     return col * (1 - amt) + np.array([0.93, 0.93, 0.95], np.float32) * amt
 
 
+@lru_cache(maxsize=8)
+def _noise_bank(seed: int) -> np.ndarray:
+    return np.random.default_rng([seed, 0x5EED]).standard_normal(1 << 23, dtype=np.float32)
+
+
+def _noise(seed: int, key: int, n: int) -> np.ndarray:
+    """Unit Gaussian sensor noise (n,): a seeded window into a fixed bank (cheap, deterministic)."""
+    bank = _noise_bank(seed)
+    if n > bank.size // 2:
+        return np.random.default_rng([seed, key & 0x7FFFFFFF, 0x5EED]).standard_normal(n, dtype=np.float32)
+    off = int(np.random.default_rng([seed, key & 0x7FFFFFFF]).integers(0, bank.size - n))
+    return bank[off:off + n]
+
+
+_RAY_NORMS: dict = {}
+
+
+def _inv_ray_norm(cam: Camera) -> np.ndarray:
+    key = (cam.width, cam.height, tuple(cam.K.ravel().tolist()))
+    if key not in _RAY_NORMS:
+        if len(_RAY_NORMS) > 8:
+            _RAY_NORMS.clear()
+        xu, yv = cam.xu[None, :], cam.yv[:, None]
+        _RAY_NORMS[key] = (1.0 / np.sqrt(xu * xu + yv * yv + 1.0)).astype(np.float32).ravel()
+    return _RAY_NORMS[key]
+
+
 def render_frame(world: World, T_odom_cam: np.ndarray, K: np.ndarray, image_wh: tuple[int, int], t_s: float,
                  grid: GridSpec = PAPER_GRID) -> RenderedFrame:
     """Render the world from camera pose ``T_odom_cam`` (optical frame) at time ``t_s`` seconds."""
@@ -126,14 +154,15 @@ def render_frame(world: World, T_odom_cam: np.ndarray, K: np.ndarray, image_wh: 
     albedo = np.zeros((n_px, 3), np.float32)
     normal = np.zeros((n_px, 3), np.float32)
     labels = np.full(n_px, FV_SKY, np.uint8)
-    dist = t * np.sqrt(dx * dx + dy * dy + dz * dz)
-    fpx = dist / float(K[0, 0])
+    inv_norm = _inv_ray_norm(cam)  # 1 / |d| per pixel (rotation-invariant)
+    dist = t / inv_norm
+    fpx = dist * np.float32(1.0 / K[0, 0])
     g = np.flatnonzero(pid == PRIM_GROUND)
     if g.size:
         raw = buf.ground_raw.ravel()[g]
         curb = face[g] == 1
         hx, hy = buf.hit_xy.reshape(-1, 2)[g, 0], buf.hit_xy.reshape(-1, 2)[g, 1]
-        cosi = np.abs(dz[g]) / np.sqrt(dx[g] ** 2 + dy[g] ** 2 + dz[g] ** 2)
+        cosi = np.abs(dz[g]) * inv_norm[g]
         albedo[g] = ground_albedo(raw, hx, hy, fpx[g] / np.maximum(cosi, 0.05), curb, world.texture)
         normal[g] = (0.0, 0.0, 1.0)
         if np.any(curb):
@@ -151,7 +180,7 @@ def render_frame(world: World, T_odom_cam: np.ndarray, K: np.ndarray, image_wh: 
         lx, ly = c * px + s * py, -s * px + c * py
         nrm = _normals(prims, idx, face[o], lx, ly, lz)
         normal[o] = nrm
-        cosi = np.abs(nrm[:, 0] * dx[o] + nrm[:, 1] * dy[o] + nrm[:, 2] * dz[o]) / np.sqrt(dx[o] ** 2 + dy[o] ** 2 + dz[o] ** 2)
+        cosi = np.abs(nrm[:, 0] * dx[o] + nrm[:, 1] * dy[o] + nrm[:, 2] * dz[o]) * inv_norm[o]
         fp = fpx[o] / np.maximum(cosi, 0.1)
         mat = prims.material[idx]
         for m in np.unique(mat):
@@ -171,18 +200,19 @@ def render_frame(world: World, T_odom_cam: np.ndarray, K: np.ndarray, image_wh: 
     if np.any(sky):
         colour[sky] = _sky(dx[sky], dy[sky], dz[sky], world.texture)
     haze = np.array([0.78, 0.82, 0.88], np.float32)
-    hz = (1.0 - np.exp(-np.where(hit, dist, 0.0) / rcfg.haze_distance_m)).astype(np.float32)[:, None]
-    colour = colour * (1 - hz) + haze * hz
+    hz = 1.0 - np.exp(np.where(hit, dist, np.float32(0.0)) * np.float32(-1.0 / rcfg.haze_distance_m))
+    colour += (haze[None, :] - colour) * hz[:, None]
     labels[far] = IGNORE_ID
     # Exposure drift and sensor noise: deterministic in (seed, time).
     key = int(round(t_s * 1000.0))
     ph = (world.seed % 1000) * 0.37
     gain = 1.0 + rcfg.exposure_jitter * (0.7 * np.sin(2 * np.pi * t_s / 7.3 + ph) + 0.3 * np.sin(2 * np.pi * t_s / 2.9 + 2 * ph))
-    rng = np.random.default_rng([world.seed, key & 0x7FFFFFFF, 0x5EED])
-    img = colour * np.float32(255.0 * gain)
+    img = colour.reshape(-1)
+    img *= np.float32(255.0 * gain)
     if rcfg.noise_std > 0:
-        img += rng.standard_normal(img.shape, dtype=np.float32) * np.float32(rcfg.noise_std)
-    rgb = np.clip(img + 0.5, 0, 255).astype(np.uint8).reshape(H, W, 3)
+        img += _noise(world.seed, key, img.size) * np.float32(rcfg.noise_std)
+    img += np.float32(0.5)
+    rgb = np.clip(img, 0, 255, out=img).astype(np.uint8).reshape(H, W, 3)
     depth = np.where(hit, t, np.float32(0.0)).reshape(H, W)
     bev = bev_ground_truth(world.ground, footprints, T, grid, K, (W, H))
     return RenderedFrame(rgb, labels.reshape(H, W), depth, bev)

@@ -91,41 +91,59 @@ def _face_uv(lx, ly, lz, face, half):
     return u, v, span
 
 
+def _hash01(*keys: np.ndarray) -> np.ndarray:
+    """Deterministic pseudo-random float32 in [0, 1) from integer keys (uint32 arithmetic)."""
+    h = np.full(keys[0].shape, 2166136261, np.uint32)
+    for k, mult in zip(keys, (73856093, 19349663, 83492791)):
+        h ^= k.astype(np.uint32) * np.uint32(mult)
+    h *= np.uint32(2654435761)
+    return (h >> np.uint32(8)).astype(_F32) * _F32(1.0 / (1 << 24))
+
+
+def _facade(lx, ly, u, v, span, top, half, colour, param, fp, tex, oid, sh) -> np.ndarray:
+    """Plaster walls with framed windows (per-window glass tone, some curtains), shop fronts, cornice, roof."""
+    n = u.shape[0]
+    height = (2 * half[:, 2]).astype(_F32)
+    spacing, floor_h = param[:, 0], param[:, 1]
+    sp = span / np.maximum(np.round(span / spacing), 1.0)
+    qu, qv = u / sp, v / floor_h
+    iu, iv = np.floor(qu), np.floor(qv)
+    du, fv = np.abs(qu - iu - 0.5), qv - iv
+    b = _hash01(oid)  # per building
+    half_w = 0.17 + 0.12 * b  # window width varies per building
+    rnd = _hash01(oid, iu.astype(np.int32), iv.astype(np.int32))  # per window
+    rows_ok = (v > 0.6) & (v < height - 0.7)
+    win = (du < half_w) & (fv > 0.28) & (fv < 0.8) & rows_ok
+    shop = (b < 0.15) & (v < floor_h)
+    win |= shop & (du < 0.42) & (v > 0.35) & (v < floor_h - 0.35)
+    frame = (du < half_w + 0.04) & (fv > 0.24) & (fv < 0.84) & ~win & rows_ok
+    g = 1.0 + 0.08 * tex.sample(u + sh, v, fp, scale=2.0) + 0.05 * tex.sample(u * 0.5 - sh, v * 0.5, fp, scale=12.0)
+    g[v > height - 0.45] *= 0.8  # cornice
+    wall = colour * g[:, None]
+    level = 0.1 + 0.25 * rnd + 0.12 * np.clip((fv - 0.28) * (1 / 0.52), 0.0, 1.0) + 0.06 * tex.sample(u * 0.2 + sh, v * 0.2, fp, scale=30.0)
+    glass = level[:, None] * np.array([0.85, 0.95, 1.12], _F32)
+    curtain = (rnd > 0.7) & (fv < 0.5)
+    glass[curtain] = np.array([0.62, 0.58, 0.5], _F32) * (0.8 + 0.4 * rnd[curtain])[:, None]
+    out = wall.copy()
+    out[frame] = np.minimum(wall[frame] * 1.25, 0.95)
+    out[win] = glass[win]
+    w = np.clip(1.5 - fp / 0.6, 0.0, 1.0)[:, None]  # far facades: blend windows into a mean tone
+    out = (0.65 * wall + 0.35 * glass) * (1 - w) + out * w
+    if np.any(top):
+        out[top] = np.array([0.3, 0.28, 0.27], _F32) * (1 + 0.15 * tex.sample(lx[top] + sh[top], ly[top], fp[top]))[:, None]
+    return out.astype(_F32, copy=False)
+
+
 def object_albedo(material: int, lx, ly, lz, face, half, colour, param, fp, tex: NoiseTexture, oid) -> np.ndarray:
     """Albedo (N, 3) of one material's hits in object-local coordinates (metres)."""
     n = lx.shape[0]
     sh = (oid % 97).astype(_F32) * 3.7  # per-object texture offset
+    half = half.astype(_F32)
+    param = param.astype(_F32, copy=False)
     u, v, span = _face_uv(lx, ly, lz, face, half)
     top = face == 5
     if material == Material.FACADE:
-        spacing, floor_h = param[:, 0], param[:, 1]
-        n_win = np.maximum(np.round(span / spacing), 1.0)
-        sp = span / n_win
-        fu = (u / sp) % 1.0
-        fv = (v / floor_h) % 1.0
-        oid64 = oid.astype(np.int64)
-        half_w = 0.17 + 0.12 * ((oid64 * 40503) % 97) / 97.0  # window width varies per building
-        cell = (oid64 * 73856093) ^ (np.floor(u / sp).astype(np.int64) * 19349663) ^ (np.floor(v / floor_h).astype(np.int64) * 83492791)
-        rnd = ((cell * 2654435761) % 1000).astype(_F32) / 1000.0  # per-window random in [0, 1)
-        shop = ((oid64 * 2654435761) % 7 == 0) & (v < floor_h)
-        win = (np.abs(fu - 0.5) < half_w) & (fv > 0.28) & (fv < 0.8) & (v > 0.6) & (v < 2 * half[:, 2] - 0.7)
-        win |= shop & (np.abs(fu - 0.5) < 0.42) & (v > 0.35) & (v < floor_h - 0.35)
-        frame = (np.abs(fu - 0.5) < half_w + 0.04) & (fv > 0.24) & (fv < 0.84) & ~win & (v > 0.6) & (v < 2 * half[:, 2] - 0.7)
-        cornice = v > 2 * half[:, 2] - 0.45
-        nz = tex.sample(u + sh, v, fp, scale=2.0)
-        wall = colour * (1.0 + 0.08 * nz + 0.05 * tex.sample(u * 0.5 - sh, v * 0.5, fp, scale=12.0))[:, None]
-        wall = np.where(cornice[:, None], wall * 0.8, wall)
-        sky_refl = np.clip((fv - 0.28) / 0.52, 0.0, 1.0)  # brighter towards the top of a pane (sky reflection)
-        level = 0.1 + 0.25 * rnd + 0.12 * sky_refl + 0.06 * tex.sample(u * 0.2 + sh, v * 0.2, fp, scale=30.0)
-        glass = level[:, None] * np.array([0.85, 0.95, 1.12], _F32)
-        curtain = (rnd > 0.7) & (fv < 0.5)
-        glass = np.where(curtain[:, None], np.array([0.62, 0.58, 0.5], _F32) * (0.8 + 0.4 * rnd)[:, None], glass)
-        out = np.where(win[:, None], glass, np.where(frame[:, None], np.minimum(wall * 1.25, 0.95), wall))
-        w = fade_pattern(np.ones(n, _F32), 0.0, fp, 0.6)  # far facades: blend windows into a mean tone
-        mean = 0.65 * wall + 0.35 * glass
-        out = _mix(mean, out, w)
-        roof = np.array([0.3, 0.28, 0.27], _F32) * (1 + 0.15 * tex.sample(lx + sh, ly, fp))[:, None]
-        return np.where(top[:, None], roof, out).astype(_F32)
+        return _facade(lx, ly, u, v, span, top, half, colour, param, fp, tex, oid, sh)
     nz = tex.sample(u + sh, v - sh, fp, scale=0.5)
     if material == Material.PAINT:  # car body: tyres on the sides, lights front and rear
         L = 2 * half[:, 0]
