@@ -17,7 +17,7 @@ from rclpy.lifecycle import TransitionCallbackReturn  # noqa: E402
 from rclpy.parameter import Parameter  # noqa: E402
 
 from node_models import MARK_CLASS, MARK_ZX, TEST_GRID, TEST_IMAGE_WH, UNKNOWN_ZX, make_known_model  # noqa: E402
-from ros_harness import (  # noqa: E402
+from node_harness import (  # noqa: E402
     Probe,
     RosHarness,
     compressed_msg,
