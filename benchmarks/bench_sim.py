@@ -5,7 +5,10 @@ Measured on the default town (seed 0):
 * ``render_frame`` alone (ray casting, shading, BEV GT) over ``--frames`` frames of a drive,
   at 704x192 (target >= 5 frames/s on 2 cores) and 1408x384;
 * the whole ``skyeye simulate`` (render + encode + MCAP write) in a subprocess, rgb8/32FC1 and
-  jpeg/16UC1, with the subprocess's peak resident memory (``ru_maxrss``) at 1408x384.
+  jpeg/16UC1: frames/s of its frame loop (``fps``), of the whole command including imports and
+  world generation, and the subprocess's peak resident memory (``ru_maxrss``).
+Wall-clock numbers depend on the machine's load (it is shared); CPU-time numbers
+(``cpu_ms_median``, this process only) are what one idle core would give.
 
 Run: ``.venv/bin/python benchmarks/bench_sim.py`` -> benchmarks/results/sim.json
 """
@@ -37,15 +40,19 @@ def _render_fps(seed: int, wh: tuple[int, int], frames: int) -> dict:
     gen_s = time.perf_counter() - t0
     drive = simulate_drive(seed, frames * 3, wh, world=world)
     drive.render(0)  # warm caches (FOV mask, ray tables)
-    times = []
+    times, cpu = [], []
     for i in range(frames):
-        t = time.perf_counter()
+        t, c = time.perf_counter(), time.process_time()
         drive.render(3 * i)  # spread over the drive: streets, corners, intersections
         times.append(time.perf_counter() - t)
+        cpu.append(time.process_time() - c)
+    total = sum(times)
     times.sort()
+    cpu.sort()
     return {"size": f"{wh[0]}x{wh[1]}", "frames": frames, "world_generation_s": round(gen_s, 3),
-            "fps_mean": round(frames / sum(times), 2), "ms_median": round(1000 * times[len(times) // 2], 1),
-            "ms_p90": round(1000 * times[int(0.9 * (len(times) - 1))], 1)}
+            "fps_mean": round(frames / total, 2), "ms_median": round(1000 * times[len(times) // 2], 1),
+            "ms_p90": round(1000 * times[int(0.9 * (len(times) - 1))], 1), "cpu_ms_median": round(1000 * cpu[len(cpu) // 2], 1),
+            "cpu_fps": round(1.0 / max(cpu[len(cpu) // 2], 1e-9), 2)}
 
 
 def _simulate_run(wh: tuple[int, int], frames: int, compressed: bool, tmp: Path) -> dict:
@@ -60,10 +67,11 @@ def _simulate_run(wh: tuple[int, int], frames: int, compressed: bool, tmp: Path)
                           env={**os.environ, "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST"})
     wall = time.perf_counter() - t
     peak_kb = int(proc.stderr.strip().splitlines()[-1])
+    loop_fps = json.loads(proc.stdout.strip().splitlines()[-1])["frames_per_s"]
     size = sum(f.stat().st_size for f in out.rglob("*") if f.is_file())
     return {"size": f"{wh[0]}x{wh[1]}", "frames": frames, "compressed": compressed,
             "depth_format": "16UC1" if compressed else "32FC1", "wall_s": round(wall, 2),
-            "fps_including_world_generation": round(frames / wall, 2), "bag_mb": round(size / 1e6, 2),
+            "fps": loop_fps, "fps_including_startup": round(frames / wall, 2), "bag_mb": round(size / 1e6, 2),
             "peak_rss_mb": round(peak_kb / 1024, 1)}
 
 

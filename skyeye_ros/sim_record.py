@@ -17,6 +17,7 @@ No wall-clock time enters the bag, so the same arguments give byte-identical fil
 from __future__ import annotations
 
 import os
+import time
 from pathlib import Path
 
 import numpy as np
@@ -52,8 +53,9 @@ def record_drive(out: str | Path, num_frames: int, image_wh: tuple[int, int], se
                  config: SimConfig | None = None, topic_map=None, jpeg_quality: int = 90, progress: bool = False) -> dict:
     """Simulate ``num_frames`` frames of the town ``seed`` and write them to the bag ``out``.
 
-    Returns a summary dict: path, frames, image_wh, K, T_base_cam, topics {name: count} and the
-    FV / BEV class histograms (pixel / cell counts per class id, 255 included).
+    Returns a summary dict: path, frames, image_wh, K, frames_per_s (render + encode + write,
+    after world generation), T_base_cam, topics {name: count} and the FV / BEV class
+    histograms (pixel / cell counts per class id, 255 included).
     """
     from skyeye_ros.bag import BagWriter, load_topic_map
     from skyeye_ros.bag import messages as M
@@ -86,6 +88,7 @@ def record_drive(out: str | Path, num_frames: int, image_wh: tuple[int, int], se
         from tqdm import tqdm
 
         frames = tqdm(frames, total=num_frames, desc="simulate", unit="frame")
+    t_start = time.perf_counter()
     with BagWriter(out, overwrite=overwrite, custom_data=custom) as bag:
         for fr in frames:
             t = fr.stamp_ns
@@ -105,7 +108,9 @@ def record_drive(out: str | Path, num_frames: int, image_wh: tuple[int, int], se
             fv_hist += np.bincount(fr.fv_labels.ravel(), minlength=256)
             bev_hist += np.bincount(fr.bev_gt.ravel(), minlength=256)
         counts = dict(bag.counts)
+    elapsed = time.perf_counter() - t_start
     return {"path": str(out), "frames": int(num_frames), "image_wh": [W, H], "K": drive.K.tolist(),
+            "frames_per_s": round(num_frames / max(elapsed, 1e-9), 3),
             "T_base_cam": drive.T_base_cam.tolist(), "topics": counts,
             "fv_histogram": {int(i): int(c) for i, c in enumerate(fv_hist) if c},
             "bev_histogram": {int(i): int(c) for i, c in enumerate(bev_hist) if c}}

@@ -17,17 +17,17 @@ class TownConfig:
     """Road network, cross-section and buildings."""
 
     nodes_xy: tuple[int, int] = (4, 4)  # intersections along x and y of the street grid
-    block_m: tuple[float, float] = (70.0, 105.0)  # distance between neighbouring intersections
+    block_m: tuple[float, float] = (65.0, 95.0)  # distance between neighbouring intersections
     node_jitter_m: float = 6.0
     drop_edge_prob: float = 0.2  # dropped grid edges make T-junctions
     curved_edge_prob: float = 0.4  # edges bent into a gentle S or C curve
     curve_amplitude_m: tuple[float, float] = (6.0, 14.0)
-    lane_width_m: float = 3.25  # two lanes per road, one per direction
+    lane_width_m: float = 3.5  # two lanes per road, one per direction
     parking_prob: float = 0.6  # a road has a parking lane on both sides
     parking_lane_m: float = 2.2
     verge_prob: float = 0.6  # a grass strip (with trees) between curb and sidewalk
     verge_m: tuple[float, float] = (1.6, 3.0)
-    sidewalk_m: tuple[float, float] = (2.2, 3.6)
+    sidewalk_m: tuple[float, float] = (2.5, 4.5)
     curb_height_m: float = 0.15
     corner_radius_m: float = 10.0  # curb radius at intersections
     crosswalk_prob: float = 0.5
@@ -35,17 +35,19 @@ class TownConfig:
     ground_res_m: float = 0.05  # ground raster cell
     building_width_m: tuple[float, float] = (8.0, 26.0)  # along the street
     building_depth_m: tuple[float, float] = (9.0, 18.0)
-    building_floors: tuple[int, int] = (2, 7)
+    building_floors: tuple[int, int] = (2, 6)
     floor_height_m: tuple[float, float] = (2.9, 3.4)
-    building_gap_m: tuple[float, float] = (0.0, 7.0)
-    building_setback_m: tuple[float, float] = (0.0, 5.0)  # front yard between sidewalk and facade
-    empty_lot_prob: float = 0.12
+    building_gap_m: tuple[float, float] = (0.0, 6.0)
+    building_setback_m: tuple[float, float] = (0.5, 4.0)  # front yard between sidewalk and facade
+    empty_lot_prob: float = 0.08
     l_shape_prob: float = 0.25
-    forecourt_prob: float = 0.35  # paved front yard instead of grass
+    forecourt_prob: float = 0.6  # paved front yard instead of grass
     hedge_prob: float = 0.3
+    paved_yard_prob: float = 0.7  # paved yard / courtyard (sidewalk class) around a building
+    paved_yard_m: tuple[float, float] = (2.0, 6.0)
     tree_spacing_m: tuple[float, float] = (8.0, 14.0)
     lot_trees_per_block: int = 10
-    backyard_buildings_per_block: int = 3  # second-row buildings inside the blocks
+    backyard_buildings_per_block: int = 4  # second-row buildings inside the blocks
     backdrop_rows: int = 2  # rows of trees around the edge of the town
     lamp_spacing_m: float = 28.0
 

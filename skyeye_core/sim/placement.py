@@ -7,6 +7,7 @@ buildings from the raster.
 
 from __future__ import annotations
 
+import cv2
 import numpy as np
 
 from .config import PopulationConfig, TownConfig
@@ -14,7 +15,7 @@ from .ground import FOOTPRINT, FORECOURT, LAWN, ROAD, SIDEWALK, VERGE, GroundRas
 from .objects import BOX, CYLINDER, ELLIPSOID, Footprints, Material, Prims, prims_from_rows, bike_template, car_template
 from .roads import Road, RoadNetwork
 
-__all__ = ["place_buildings", "place_backyard_buildings", "place_vegetation", "place_backdrop", "place_lamps", "place_parked",
+__all__ = ["place_buildings", "place_backyard_buildings", "pave_yards", "place_vegetation", "place_backdrop", "place_lamps", "place_parked",
            "side_frame"]
 
 _PLASTER = np.array([
@@ -118,6 +119,18 @@ def place_backyard_buildings(net: RoadNetwork, ground: GroundRaster, rng: np.ran
         colour = _PLASTER[rng.integers(len(_PLASTER))] * rng.uniform(0.85, 1.08)
         out.append(_box(xy, 0.0, yaw, w / 2, d / 2, height, Material.FACADE, "building", colour, (rng.uniform(2.3, 3.8), fh)))
     return out
+
+
+def pave_yards(ground: GroundRaster, buildings: list[Prims], rng: np.random.Generator, cfg: TownConfig) -> None:
+    """Paved yards, driveways and courtyards (sidewalk class) around most buildings, over lawn only."""
+    mask = np.zeros_like(ground.data)
+    for b in buildings:
+        if rng.random() >= cfg.paved_yard_prob:
+            continue
+        m = rng.uniform(*cfg.paved_yard_m)
+        ground.fill_polygon(_rect(b.center[0, :2], float(b.yaw[0]), b.half[0, 0] + m, b.half[0, 1] + m), 255, target=mask)
+    lawn = cv2.compare(ground.data, LAWN, cv2.CMP_EQ)
+    ground.data[cv2.bitwise_and(lawn, mask) > 0] = FORECOURT
 
 
 def place_backdrop(ground: GroundRaster, rng: np.random.Generator, rows: int) -> list[Prims]:

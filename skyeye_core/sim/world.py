@@ -17,7 +17,7 @@ from .agents import Agent, EgoPlan, agents_at, make_agents, make_ego_plan
 from .config import SimConfig
 from .ground import GroundRaster, build_ground
 from .objects import Footprints, Prims
-from .placement import place_backdrop, place_backyard_buildings, place_buildings, place_lamps, place_parked, place_vegetation
+from .placement import pave_yards, place_backdrop, place_backyard_buildings, place_buildings, place_lamps, place_parked, place_vegetation
 from .roads import RoadNetwork, make_network
 from .textures import NoiseTexture, make_noise_texture
 
@@ -92,6 +92,7 @@ def _build_world(seed: int, cfg: SimConfig) -> World:
     ground = build_ground(net, rngs[1], cfg.town)
     buildings, hedges = place_buildings(net, ground, rngs[2], cfg.town)
     buildings += place_backyard_buildings(net, ground, rngs[2], cfg.town)
+    pave_yards(ground, buildings, rngs[2], cfg.town)
     trees = place_vegetation(net, ground, rngs[3], cfg.town) + place_backdrop(ground, rngs[3], cfg.town.backdrop_rows)
     lamps = place_lamps(net, rngs[4], cfg.town)
     parked, parked_fp = place_parked(net, ground, rngs[5], cfg.population, cfg.town.lane_width_m)

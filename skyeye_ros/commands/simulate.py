@@ -56,5 +56,5 @@ def run(args) -> int:
     summary = simulate(args.out, args.frames, size, args.seed, pitch_deg=args.pitch_deg, compressed=args.compressed,
                        depth_format=args.depth_format, overwrite=args.overwrite, config=config, topic_map=args.topics,
                        jpeg_quality=args.jpeg_quality, progress=not args.quiet)
-    print(json.dumps({k: summary[k] for k in ("path", "frames", "image_wh", "topics")}))
+    print(json.dumps({k: summary[k] for k in ("path", "frames", "image_wh", "frames_per_s", "topics")}))
     return 0
