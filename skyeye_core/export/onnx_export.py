@@ -23,20 +23,13 @@ import torch
 from torch import nn
 
 from ..config import config_to_dict
-from ..geometry.camera import make_K
+from ..model.config import default_intrinsics
 from .metadata import METADATA_KEY, ModelMetadata
 
 __all__ = ["ONNX_OPSET", "BevExportGraph", "export", "export_onnx", "default_intrinsics", "metadata_for"]
 
 ONNX_OPSET = 20
 MIN_DYNAMIC_SIZE = 65  # smallest image height/width the dynamic graph accepts
-
-
-def default_intrinsics(image_wh: tuple[int, int]) -> np.ndarray:
-    """A KITTI-360-like pinhole for an image of ``image_wh``: fx = fy = 0.392 W, principal point at the centre."""
-    w, h = image_wh
-    f = 552.554261 / 1408.0 * w
-    return make_K(f, f, (w - 1) / 2.0, (h - 1) / 2.0)
 
 
 class BevExportGraph(nn.Module):

@@ -18,6 +18,7 @@ from pathlib import Path
 import yaml
 
 from ..config import ConfigError, config_from_dict, config_to_dict
+from ..geometry.camera import make_K
 from ..geometry.grid import LITE_GRID, PAPER_GRID, GridSpec
 
 __all__ = [
@@ -31,6 +32,7 @@ __all__ = [
     "NAMED_GRIDS",
     "PROFILE_NAMES",
     "load_profile",
+    "default_intrinsics",
     "profile_from_dict",
     "profile_to_dict",
 ]
@@ -252,3 +254,11 @@ def load_profile(name_or_path: str | Path) -> ModelConfig:
     except yaml.YAMLError as exc:
         raise ConfigError(f"{where}: not valid YAML ({exc})") from None
     return profile_from_dict(data or {}, where)
+
+
+def default_intrinsics(image_wh: tuple[int, int]):
+    """A KITTI-360-like pinhole (3, 3) for an image of ``image_wh`` (W, H): fx = fy = 0.392 W,
+    principal point at the image centre. Used for example inputs, BN calibration and benchmarks."""
+    w, h = image_wh
+    f = 552.554261 / 1408.0 * w
+    return make_K(f, f, (w - 1) / 2.0, (h - 1) / 2.0)

@@ -10,8 +10,7 @@ from __future__ import annotations
 
 import torch
 
-from ..export.onnx_export import default_intrinsics
-from .config import ModelConfig, load_profile
+from .config import ModelConfig, default_intrinsics, load_profile
 from .skyeye import SkyEyeNet
 
 __all__ = ["PAPER_PARAMS_M", "PAPER_GMAC", "count_macs", "model_report"]

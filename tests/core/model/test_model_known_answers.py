@@ -151,3 +151,20 @@ def test_lifting_paths_agree(indexing):
     torch.testing.assert_close(separable, grid_path, atol=1e-5, rtol=1e-5)
     if indexing == "metric":  # the official mode zero-pads u, v in the 3-D path; only its k axis matters
         torch.testing.assert_close(general, grid_path, atol=1e-5, rtol=1e-5)
+
+
+def test_lit_voxel_warped_forward_renders_where_the_moved_point_projects():
+    """End to end (reference section 10): lift a point, warp by a known pose, render it into FV."""
+    ix, iy, iz = 2, 2, 6  # centre (-1.5, 0.5, 6.5) m
+    T = make_T(np.eye(3), [1.0, 0.0, -2.0])  # camera i: 2 m ahead, 1 m to the left (voxel-aligned motion)
+    p_i = transform_points(T, np.array([[-1.5, 0.5, 6.5]]))  # (-0.5, 0.5, 4.5) m in camera i
+    K_feat = make_K(9.0, 9.0, 6.0, 2.0)  # p_i projects on feature pixel (5, 3)
+    head = FvHead(TINY, in_ch=1, num_classes=1)
+    with torch.no_grad():
+        head.classifier.weight.fill_(1.0)
+        head.classifier.bias.zero_()
+        fv = head(warp_voxels(_lit_voxels(ix, iy, iz, channels=1), T, TINY), _K_t(K_feat), (6, 10))
+    uv, _ = project(K_feat, p_i)
+    assert np.allclose(uv[0], [5.0, 3.0])
+    v_f, u_f = np.unravel_index(fv[0, 0].argmax().item(), (6, 10))
+    assert (u_f, v_f) == (5, 3)
