@@ -88,3 +88,4 @@ def dynamic_consistency_mask(
             on_surface[dyn] = ok & (z <= d0 + margin)
     keep[dyn] = ok
     return (keep, on_surface) if return_on_surface else keep
+

@@ -92,12 +92,15 @@ class FrameCloudCache:
         return sum(c.nbytes for c in self._d.values() if c is not None)
 
 
-def _dynamic_layer(points: np.ndarray, ids: np.ndarray, cells: np.ndarray, on_surface: np.ndarray | None, grid: GridSpec,
-                   cfg: PseudolabelConfig, camera_xz: tuple[float, float], stats: dict) -> tuple[np.ndarray, list[Box]]:
+def _dynamic_layer(points: np.ndarray, ids: np.ndarray, cells: np.ndarray, on_surface: np.ndarray | None,
+                   grid: GridSpec, cfg: PseudolabelConfig, camera_xz: tuple[float, float],
+                   stats: dict) -> tuple[np.ndarray, list[Box]]:
     """Steps 5-6: (Z, X) uint8 layer of the dynamic classes (255 elsewhere) and the boxes painted.
 
-    ``on_surface`` (N,) bool: points confirmed by the t0 depth; with it, a cluster needs
-    ``cfg.min_surface_points`` of them (else t0 never saw that object).
+    Args:
+        points, ids, cells: the consistent dynamic points (grid frame), their BEV ids and :func:`cell_index`.
+        on_surface: (N,) bool, points confirmed by the t0 depth (None without the free-space check); a cluster
+            then needs ``cfg.min_surface_points`` of them (else t0 never saw that object).
     """
     layer = np.full(grid.bev_shape_zx, IGNORE_ID, dtype=np.uint8)
     boxes: list[Box] = []
@@ -125,8 +128,10 @@ def _dynamic_layer(points: np.ndarray, ids: np.ndarray, cells: np.ndarray, on_su
             if cfg.dynamic_mode == "cluster":
                 paint_point_cells(layer, c, cid, grid, k, it)
                 continue
-            xz = np.unique(np.round(c[:, [0, 2]] / cfg.cluster_voxel_m).astype(np.int64), axis=0) * cfg.cluster_voxel_m
-            e = fit_ellipse_ransac(xz, iterations=cfg.ransac_iterations, inlier_m=cfg.ransac_inlier_m,
+            xz = c[:, [0, 2]].astype(np.float64)
+            # RANSAC on one point per cluster voxel (ground plane): bounded cost, uniform density
+            _, first = np.unique(np.floor(xz / cfg.cluster_voxel_m).astype(np.int64), axis=0, return_index=True)
+            e = fit_ellipse_ransac(xz[first], iterations=cfg.ransac_iterations, inlier_m=cfg.ransac_inlier_m,
                                    min_points=cfg.ransac_min_points, max_semi_axis=pc.length_m[1], rng=rng)
             class_boxes.append(box_from_cluster(xz, e, cid, pc.length_m, pc.width_m, camera_xz=camera_xz,
                                                 grow_away=cfg.grow_away_from_camera))
@@ -171,27 +176,21 @@ def pseudolabel_window(
     stats["cloud_bytes"] = cloud.nbytes
     pts, ids = cloud.points, cloud.bev_ids
     camera_xz = (float(T_gc[0, 3]), float(T_gc[2, 3]))
-    on_surface = None
     t1 = time.perf_counter()
-    if cfg.dynamic_consistency:
-        dyn = np.flatnonzero(np.isin(ids, np.asarray(BEV_DYNAMIC, dtype=ids.dtype)))
-        if len(dyn):
-            p_cam0 = transform_points(inv_T(T_gc), pts[dyn])
-            has_d0 = depth0_m is not None
-            fs = (cfg.free_space_margin_m, cfg.free_space_margin_rel) if cfg.free_space_check and has_d0 else None
-            behind = {c: cfg.dynamic.for_bev_id(c).length_m[1] for c in BEV_DYNAMIC}
-            ok, surf = dynamic_consistency_mask(p_cam0, ids[dyn], fv_labels0, K, depth0_m=depth0_m,
-                                                depth_rel=cfg.depth_consistency_rel if has_d0 else None, free_space=fs,
-                                                behind_m=behind, return_on_surface=True)
-            stats["dynamic_points_rejected"] = int((~ok).sum())
-            if fs is not None:
-                on_surface = np.zeros(len(pts), dtype=bool)
-                on_surface[dyn] = surf
-            if not ok.all():
-                keep = np.ones(len(pts), dtype=bool)
-                keep[dyn[~ok]] = False
-                pts, ids = pts[keep], ids[keep]
-                on_surface = on_surface[keep] if on_surface is not None else None
+    dyn = np.flatnonzero(np.isin(ids, np.asarray(BEV_DYNAMIC, dtype=ids.dtype)))
+    d_pts, d_ids = pts[dyn], ids[dyn]
+    d_surf = None
+    if cfg.dynamic_consistency and len(dyn):
+        p_cam0 = transform_points(inv_T(T_gc), d_pts)
+        has_d0 = depth0_m is not None
+        fs = (cfg.free_space_margin_m, cfg.free_space_margin_rel) if cfg.free_space_check and has_d0 else None
+        behind = {c: cfg.dynamic.for_bev_id(c).length_m[1] for c in BEV_DYNAMIC}
+        ok, surf = dynamic_consistency_mask(p_cam0, d_ids, fv_labels0, K, depth0_m=depth0_m,
+                                            depth_rel=cfg.depth_consistency_rel if has_d0 else None, free_space=fs,
+                                            behind_m=behind, return_on_surface=True)
+        stats["dynamic_points_rejected"] = int((~ok).sum())
+        d_pts, d_ids = d_pts[ok], d_ids[ok]
+        d_surf = surf[ok] if fs is not None else None
     t2 = time.perf_counter()
     cells = cell_index(pts, grid)
     votes = vote_counts(pts, ids, grid, BEV_STATIC, cells=cells)
@@ -199,7 +198,8 @@ def pseudolabel_window(
     stats["static_cells_observed"] = int((static != IGNORE_ID).sum())
     static = close_fill(static, cfg.static_priority_ids, cfg.closing_kernel_cells, cfg.closing_iterations)
     t3 = time.perf_counter()
-    dynamic, boxes = _dynamic_layer(pts, ids, cells, on_surface, grid, cfg, camera_xz, stats)
+    d_cells = cell_index(d_pts, grid)
+    dynamic, boxes = _dynamic_layer(d_pts, d_ids, d_cells, d_surf, grid, cfg, camera_xz, stats)
     t4 = time.perf_counter()
     if fov_mask_zx is None and cfg.fov_mask:
         h, w = fv_labels0.shape
