@@ -28,9 +28,10 @@ from skyeye_ros.convert import compressed_to_numpy, image_to_numpy, image_to_rgb
 
 
 def _label(img: np.ndarray, text: str) -> np.ndarray:
-    img = np.ascontiguousarray(img)
-    cv2.putText(img, text, (6, 18), cv2.FONT_HERSHEY_SIMPLEX, 0.5, (0, 0, 0), 3, cv2.LINE_AA)
-    cv2.putText(img, text, (6, 18), cv2.FONT_HERSHEY_SIMPLEX, 0.5, (255, 255, 255), 1, cv2.LINE_AA)
+    img = img.copy()
+    (w, h), _ = cv2.getTextSize(text, cv2.FONT_HERSHEY_SIMPLEX, 0.5, 1)
+    img[2:h + 10, 2:w + 10] = (img[2:h + 10, 2:w + 10] * 0.35).astype(np.uint8)  # dark box behind the text
+    cv2.putText(img, text, (6, h + 5), cv2.FONT_HERSHEY_SIMPLEX, 0.5, (255, 255, 255), 1, cv2.LINE_AA)
     return img
 
 
