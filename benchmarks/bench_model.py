@@ -81,15 +81,16 @@ def worker_torch(profile: str, wh: tuple[int, int], runs: int, threads: int, out
     image, K = _frame(wh)
     x = torch.from_numpy(image).permute(2, 0, 1)[None].float() / 255.0
     Kt = torch.tensor(K, dtype=torch.float32)[None]
-    times = []
+    times, cpu = [], []
     with torch.no_grad():
         for i in range(runs + 1):
-            t = time.perf_counter()
+            t, c = time.perf_counter(), time.process_time()
             logits = net(x, Kt, heads=("bev",)).bev_logits
             conf, cls = torch.softmax(logits, 1).max(1)
             if i:
                 times.append(time.perf_counter() - t)
-    res = {"torch_ms": _stats(times), "torch_peak_rss_mb": _peak_rss_mb()}
+                cpu.append(time.process_time() - c)
+    res = {"torch_ms": _stats(times), "torch_cpu_ms": _stats(cpu), "torch_peak_rss_mb": _peak_rss_mb()}
     if threads > 1 and train_step:  # lite: torch with one thread too (less hurt by a busy machine)
         torch.set_num_threads(1)
         one = []
@@ -126,14 +127,16 @@ def worker_ort(onnx_path: Path, wh: tuple[int, int], runs: int, threads: int, ou
 
     model = OnnxBevModel(onnx_path, num_threads=threads, prefer_gpu=False)
     image, K = _frame(wh)
-    times = []
+    times, cpu = [], []
     for i in range(runs + 1):
-        t = time.perf_counter()
+        t, c = time.perf_counter(), time.process_time()
         r = model.run(image, K)
         if i:
             times.append(time.perf_counter() - t)
+            cpu.append(time.process_time() - c)
     assert "torch" not in sys.modules, "the ONNX Runtime worker must not import torch"
-    res = {"ort_ms": _stats(times), "ort_peak_rss_mb": _peak_rss_mb(), "provider": model.provider}
+    res = {"ort_ms": _stats(times), "ort_cpu_ms": _stats(cpu), "ort_peak_rss_mb": _peak_rss_mb(),
+           "provider": model.provider}
     np.save(out.with_suffix(".cls.npy"), r.classes)
     np.save(out.with_suffix(".conf.npy"), r.confidence)
     out.write_text(json.dumps(res))
@@ -169,6 +172,7 @@ def bench_profile(profile: str, runs: int, threads: int, tmp: Path) -> dict:
     print(f"[{profile}] ONNX Runtime x{runs} ...", flush=True)
     _child(["--worker", "ort", profile, str(runs), str(threads), str(tmp / f"{profile}-ort.json"), str(onnx_path)])
     res = dict(rep)
+    res["date"] = datetime.datetime.now().isoformat(timespec="minutes")
     for part in ("export", "torch", "ort"):
         res.update(json.loads((tmp / f"{profile}-{part}.json").read_text()))
     c_t, c_o = np.load(tmp / f"{profile}-torch.cls.npy"), np.load(tmp / f"{profile}-ort.cls.npy")
@@ -187,24 +191,27 @@ def write_markdown(data: dict) -> None:
         r = P[name]
         w, h = r["image_wh"]
         rows.append(f"| {name} (ours) | {w}x{h} | {r['params_m']:.2f} | {r['gmac']:.2f} ({r['gmac_with_fv']:.2f}) | "
-                    f"{r['ort_ms']['median']:.0f} (p90 {r['ort_ms']['p90']:.0f}) | "
-                    f"{r['torch_ms']['median']:.0f} (p90 {r['torch_ms']['p90']:.0f}) | "
-                    f"{r['ort_peak_rss_mb']:.0f} / {r['torch_peak_rss_mb']:.0f} | 2-core CPU dev box |")
+                    f"{r['ort_ms']['median']:.0f} (p90 {r['ort_ms']['p90']:.0f}; CPU {r['ort_cpu_ms']['median']:.0f}) | "
+                    f"{r['torch_ms']['median']:.0f} (p90 {r['torch_ms']['p90']:.0f}; CPU {r['torch_cpu_ms']['median']:.0f}) | "
+                    f"{r['ort_peak_rss_mb']:.0f} / {r['torch_peak_rss_mb']:.0f} | "
+                    f"{r['load_avg_1min'][0]:.1f} -> {r['load_avg_1min'][1]:.1f} | {r['date']} |")
     rows.append(f"| SkyEye (paper) | 1408x384 | {PAPER_ROW['params_m']:.2f} | {PAPER_ROW['gmac']:.2f} | "
-                f"{PAPER_ROW['runtime_ms']:.2f} | - | - | {PAPER_ROW['device']} |")
+                f"{PAPER_ROW['runtime_ms']:.2f} ({PAPER_ROW['device']}) | - | - | - | - |")
     lite = P.get("lite", {})
     lines = [
         "# Model size and speed",
         "",
         f"Command: `.venv/bin/python benchmarks/bench_model.py` (writes `benchmarks/results/model.json`).",
-        f"Machine: 2-core CPU dev box ({data['cpu']}), shared with up to 5 other developers: load average "
-        f"{data['load_avg_start'][0]:.1f} at the start and {data['load_avg_end'][0]:.1f} at the end, so latencies are "
-        f"noisy (±30 % or worse). Date: {data['date']}. torch {data['torch']}, onnxruntime {data['onnxruntime']}, "
-        f"{data['threads']} intra-op threads, fp32, random-init weights with calibrated BatchNorm.",
+        f"Machine: 2-core CPU dev box ({data['cpu']}), shared with up to 5 other developers; the 1-minute load "
+        "average during each profile's run is in the table (a load above 2 means the cores were shared, and wall "
+        "times grow with it). CPU = process CPU time per frame (user + sys, all threads), which is far less "
+        "sensitive to the load: on an idle 2-core machine the wall time lies between CPU / 2 and CPU. "
+        f"torch {data['torch']}, onnxruntime {data['onnxruntime']}, {data['threads']} intra-op threads, fp32, "
+        "random-init weights with calibrated BatchNorm.",
         "",
         "| profile | input | params (M) | GMAC BEV path (with FV head) | ONNX Runtime ms/frame | torch eager ms/frame | "
-        "peak RSS MB (ORT / torch) | device |",
-        "|---|---|---|---|---|---|---|---|",
+        "peak RSS MB (ORT / torch) | load avg | date |",
+        "|---|---|---|---|---|---|---|---|---|",
         *rows,
         "",
         "GMAC: `torch.utils.flop_counter.FlopCounterMode`, MAC = FLOPs / 2, convolutions and matrix products "
@@ -226,8 +233,12 @@ def write_markdown(data: dict) -> None:
     if lite:
         ok = lite["ort_ms"]["median"] <= TARGET_LITE_MS
         faster = lite["ort_ms"]["median"] <= lite["torch_ms"]["median"]
+        cpu = lite["ort_cpu_ms"]["median"]
         lines.append(f"- lite <= {TARGET_LITE_MS:.0f} ms/frame through ONNX Runtime on 2 cores: "
-                     f"{'met' if ok else 'NOT met'} ({lite['ort_ms']['median']:.0f} ms median).")
+                     f"{'met' if ok else 'NOT met'} in wall time ({lite['ort_ms']['median']:.0f} ms median at load "
+                     f"{lite['load_avg_1min'][0]:.1f}); CPU time {cpu:.0f} ms/frame, i.e. "
+                     f"{cpu / 2:.0f}-{cpu:.0f} ms wall on an idle 2-core machine"
+                     f"{'' if cpu <= TARGET_LITE_MS else ' (over the target even then)'}.")
         lines.append(f"- ONNX Runtime not slower than torch eager (lite): {'met' if faster else 'NOT met'} "
                      f"({lite['ort_ms']['median']:.0f} vs {lite['torch_ms']['median']:.0f} ms).")
     if "paper" in P:
@@ -272,10 +283,18 @@ def main() -> None:
         "paper_reference": PAPER_ROW,
         "profiles": {},
     }
+    if RESULTS_JSON.exists():  # keep the other profiles' last results when re-running one
+        try:
+            old = json.loads(RESULTS_JSON.read_text()).get("profiles", {})
+            data["profiles"] = {k: v for k, v in old.items() if k not in args.profiles}
+        except (OSError, ValueError):
+            pass
     with tempfile.TemporaryDirectory(prefix="bench_model_") as tmp:
         for profile in args.profiles:
             runs = args.runs_lite if profile == "lite" else args.runs_paper
+            load0 = os.getloadavg()[0]
             data["profiles"][profile] = bench_profile(profile, runs, args.threads, Path(tmp))
+            data["profiles"][profile]["load_avg_1min"] = [round(load0, 2), round(os.getloadavg()[0], 2)]
     data["load_avg_end"] = list(os.getloadavg())
     RESULTS_JSON.parent.mkdir(parents=True, exist_ok=True)
     RESULTS_JSON.write_text(json.dumps(data, indent=2, sort_keys=True) + "\n")
