@@ -138,6 +138,9 @@ def export(checkpoint: str | os.PathLike | None, out: str | os.PathLike, profile
 
     if (checkpoint is None) == (not random_init):
         raise InputError("give either a CHECKPOINT or --random-init (not both)")
+    if image_wh is not None and (image_wh[0] % 32 or image_wh[1] % 32 or min(image_wh) < MIN_DYNAMIC_SIZE):
+        raise InputError(f"--size {image_wh[0]}x{image_wh[1]}: width and height must be multiples of 32, "
+                         f">= {MIN_DYNAMIC_SIZE}")
     extra: dict = {}
     if random_init:
         if not profile:
@@ -155,6 +158,4 @@ def export(checkpoint: str | os.PathLike | None, out: str | os.PathLike, profile
         if profile and profile != net.cfg.name and not Path(profile).is_file():
             raise InputError(f"checkpoint {checkpoint}: profile is {net.cfg.name!r}, not --profile {profile!r}")
         extra["weights"] = f"checkpoint {Path(checkpoint).name}"
-    if image_wh is not None and (image_wh[0] % 32 or image_wh[1] % 32):
-        raise InputError(f"--size {image_wh[0]}x{image_wh[1]}: width and height must be multiples of 32")
     return export_onnx(net, out, image_wh=image_wh, with_logits=with_logits, extra=extra)

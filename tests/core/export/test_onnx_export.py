@@ -88,6 +88,8 @@ def test_export_rejects_bad_arguments(tmp_path):
         export(None, tmp_path / "x.onnx", random_init=True)
     with pytest.raises(InputError, match="not found"):
         export(tmp_path / "missing.pt", tmp_path / "x.onnx")
+    with pytest.raises(InputError, match="multiples of 32"):
+        export(None, tmp_path / "x.onnx", profile="lite", random_init=True, image_wh=(700, 190))
     assert not list(tmp_path.iterdir())
 
 
