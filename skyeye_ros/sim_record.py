@@ -17,6 +17,7 @@ No wall-clock time enters the bag, so the same arguments give byte-identical fil
 from __future__ import annotations
 
 import os
+import tempfile
 import time
 from pathlib import Path
 
@@ -46,6 +47,10 @@ def _check_out(out: Path, overwrite: bool) -> None:
         raise InputError(f"{out}: parent directory {parent} does not exist")
     if not os.access(parent, os.W_OK | os.X_OK):
         raise InputError(f"{out}: parent directory {parent} is not writable")
+    try:  # access() says yes to root everywhere: try it (before spending time on rendering)
+        os.rmdir(tempfile.mkdtemp(prefix=f".{out.name}.probe.", dir=parent))
+    except OSError as exc:
+        raise InputError(f"{out}: cannot write into {parent} ({exc.strerror})") from None
 
 
 def record_drive(out: str | Path, num_frames: int, image_wh: tuple[int, int], seed: int, pitch_deg: float = 0.0,

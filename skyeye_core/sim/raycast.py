@@ -16,7 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .ground import MATERIAL_MASK, ROAD, GroundRaster
-from .objects import BOX, CYLINDER, ELLIPSOID, Material, Prims
+from .objects import BOX, CYLINDER, Material, Prims
 
 __all__ = ["Camera", "Buffers", "cast_ground", "cast_prims", "screen_rects"]
 

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .ground import FORECOURT, GRAVEL, LAWN, MARK_BIT, MATERIAL_MASK, ROAD, SIDEWALK, VERGE
+from .ground import FORECOURT, LAWN, MARK_BIT, MATERIAL_MASK, ROAD, SIDEWALK, VERGE
 from .objects import Material
 from .textures import NoiseTexture, fade_pattern
 
@@ -70,7 +70,6 @@ def ground_albedo(raw: np.ndarray, x: np.ndarray, y: np.ndarray, fp: np.ndarray,
         out[m] = np.array([0.45, 0.42, 0.36], _F32) * (1 + 0.2 * fine[m])[:, None]
     if np.any(curb):
         out[curb] = np.array([0.68, 0.67, 0.64], _F32) * (1 + 0.1 * fine[curb])[:, None]
-    _ = GRAVEL
     return out
 
 
