@@ -61,15 +61,24 @@ def warp_source(src: torch.Tensor, depth_tgt: torch.Tensor, K: torch.Tensor, T_s
     return warped, valid.reshape(b, 1, h, w)
 
 
+def _box3(x: torch.Tensor) -> torch.Tensor:
+    """3x3 mean of an already 1-pixel-padded ``(B, C, H + 2, W + 2)`` -> ``(B, C, H, W)`` (separable sums;
+    several times faster than ``avg_pool2d`` on CPU, forward and backward)."""
+    r = x[..., :, :-2] + x[..., :, 1:-1] + x[..., :, 2:]
+    return (r[..., :-2, :] + r[..., 1:-1, :] + r[..., 2:, :]) / 9.0
+
+
 def ssim_loss(x: torch.Tensor, y: torch.Tensor) -> torch.Tensor:
     """``(1 - SSIM) / 2`` per pixel and channel over 3x3 windows (reflection padded), in [0, 1]."""
     c1, c2 = 0.01 ** 2, 0.03 ** 2
     x = F.pad(x, (1, 1, 1, 1), mode="reflect")
     y = F.pad(y, (1, 1, 1, 1), mode="reflect")
-    mx, my = F.avg_pool2d(x, 3, 1), F.avg_pool2d(y, 3, 1)
-    sx = F.avg_pool2d(x * x, 3, 1) - mx * mx
-    sy = F.avg_pool2d(y * y, 3, 1) - my * my
-    sxy = F.avg_pool2d(x * y, 3, 1) - mx * my
+    c = x.shape[1]
+    stats = _box3(torch.cat([x, y, x * x, y * y, x * y], dim=1))
+    mx, my, xx, yy, xy = torch.split(stats, c, dim=1)
+    sx = xx - mx * mx
+    sy = yy - my * my
+    sxy = xy - mx * my
     num = (2 * mx * my + c1) * (2 * sxy + c2)
     den = (mx * mx + my * my + c1) * (sx + sy + c2)
     return ((1 - num / den) / 2).clamp(0, 1)
@@ -129,8 +138,9 @@ def depth_loss(sig: dict[int, torch.Tensor], to_depth, target: torch.Tensor, sou
     h, w = target.shape[-2:]
     identity = None
     if cfg.automask:
-        identity = torch.cat([photometric_error(sources[:, s], target, cfg.ssim_weight) for s in range(sources.shape[1])], 1)
-        identity = identity + torch.randn_like(identity) * 1e-5
+        with torch.no_grad():
+            identity = torch.cat([photometric_error(sources[:, s], target, cfg.ssim_weight) for s in range(sources.shape[1])], 1)
+            identity = identity + torch.randn_like(identity) * 1e-5
     total = target.new_zeros(())
     photo_sum, smooth_sum, masked = 0.0, 0.0, 0.0
     for scale, s in sig.items():

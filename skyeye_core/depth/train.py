@@ -82,7 +82,7 @@ def _validate(net, cfg: DepthConfig, val) -> dict:
 
 def train_depth(extracts, profile: str | Path | DepthConfig, out: str | Path, steps: int | None = None,
                 val: list | None = None, overwrite: bool = False, num_threads: int | None = None,
-                progress: bool = True, log=print) -> TrainResult:
+                time_limit_s: float | None = None, progress: bool = True, log=print) -> TrainResult:
     """Train the depth network on the frames of ``extracts`` and save it to ``out``.
 
     Args:
@@ -93,6 +93,8 @@ def train_depth(extracts, profile: str | Path | DepthConfig, out: str | Path, st
         val: extract directories with depth_gt/ to score at each checkpoint (curve only).
         overwrite: start from scratch even when ``out`` exists.
         num_threads: torch threads (default ``train.num_threads``; 0 = torch's default).
+        time_limit_s: stop after this much training time in this call (checkpoint saved, not
+            complete: the same command continues later).
     """
     cfg = profile if isinstance(profile, DepthConfig) else load_depth_profile(profile)
     if steps is not None:
@@ -102,12 +104,12 @@ def train_depth(extracts, profile: str | Path | DepthConfig, out: str | Path, st
     if threads:
         torch.set_num_threads(int(threads))
     try:
-        return _train(extracts, cfg, Path(out), val, overwrite, progress, log)
+        return _train(extracts, cfg, Path(out), val, overwrite, time_limit_s, progress, log)
     finally:
         torch.set_num_threads(before)
 
 
-def _train(extracts, cfg: DepthConfig, out: Path, val, overwrite: bool, progress: bool, log) -> TrainResult:
+def _train(extracts, cfg: DepthConfig, out: Path, val, overwrite: bool, time_limit_s, progress: bool, log) -> TrainResult:
     tc = cfg.train
     extracts = [Path(e) for e in extracts]
     if not extracts:
@@ -197,8 +199,17 @@ def _train(extracts, cfg: DepthConfig, out: Path, val, overwrite: bool, progress
                 bar.set_postfix(loss=f"{point['loss']:.4f}")
             if step % tc.checkpoint_every == 0 and step < total:
                 snapshot(False)
-    snapshot(True)
+            if time_limit_s is not None and time.perf_counter() - t_start >= time_limit_s and step < total:
+                break
+    done = step >= total
+    if not done and (not curve or curve[-1]["step"] != step):
+        curve.append({"step": step, **{k: float(np.mean(v)) for k, v in acc.items() if v},
+                      "lr": opt.param_groups[0]["lr"], "elapsed_s": round(elapsed0 + time.perf_counter() - t_start, 2)})
+        if val_items:
+            curve[-1].update({f"val_{k}": v for k, v in _validate(net, cfg, val_items).items()})
+    snapshot(done)
     elapsed = elapsed0 + time.perf_counter() - t_start
-    final = curve[-1]["loss"] if curve else math.nan
-    log(f"{out}: {step} steps in {elapsed:.0f} s, final loss {final:.4f}; curve in {curve_path(out)}")
+    final = curve[-1].get("loss", math.nan) if curve else math.nan
+    stop = "" if done else f" (time limit: stopped at step {step} of {total}; rerun to continue)"
+    log(f"{out}: {step} steps in {elapsed:.0f} s, final loss {final:.4f}{stop}; curve in {curve_path(out)}")
     return TrainResult(out, step, final, elapsed, curve)

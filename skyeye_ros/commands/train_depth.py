@@ -12,6 +12,8 @@ def add_arguments(p) -> None:
     p.add_argument("--out", required=True, metavar="CKPT", help="checkpoint to write (resumed when it exists unfinished)")
     p.add_argument("--steps", type=int, metavar="N", help="override the profile's train.steps")
     p.add_argument("--val", nargs="+", metavar="DIR", help="extracts with depth_gt/ scored at each checkpoint (curve only)")
+    p.add_argument("--time-limit-min", type=float, metavar="MIN",
+                   help="stop after MIN minutes of training (checkpoint kept unfinished; rerun to continue)")
     p.add_argument("--threads", type=int, metavar="N", help="torch threads (default: the profile's train.num_threads)")
     p.add_argument("--overwrite", action="store_true", help="start from scratch even if CKPT exists")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
@@ -21,5 +23,6 @@ def run(args) -> int:
     from skyeye_core.depth.train import train_depth
 
     train_depth(args.extracts, args.profile, args.out, steps=args.steps, val=args.val, overwrite=args.overwrite,
-                num_threads=args.threads, progress=not args.no_progress)
+                num_threads=args.threads, progress=not args.no_progress,
+                time_limit_s=None if args.time_limit_min is None else 60.0 * args.time_limit_min)
     return 0

@@ -133,6 +133,31 @@ def test_truncated_bag_keeps_frames_before_the_damage(tmp_path, monkeypatch):
     assert any("DAMAGED" in line for line in lines) and res.summary.notes
 
 
+def test_corrupt_chunk_mid_bag_keeps_frames_before_it(tmp_path, monkeypatch):
+    import xt_bagmaker as bagmaker
+
+    monkeypatch.setattr(bagmaker, "WH", (96, 48))
+    path, stamps = make_bag(tmp_path / "b", n=80)
+    mcap = next(path.glob("*.mcap"))
+    data = bytearray(mcap.read_bytes())
+    # the second chunk record (opcode 0x06): zero its zstd frame header, footer and index stay intact
+    pos, chunks = 8, []
+    while pos < len(data) and len(chunks) < 2:
+        op, length = data[pos], int.from_bytes(data[pos + 1: pos + 9], "little")
+        if op == 0x06:
+            chunks.append(pos)
+        pos += 9 + length
+    body = chunks[1] + 9 + 28  # start/end time, sizes, crc
+    body += 4 + int.from_bytes(data[body: body + 4], "little") + 8  # compression string, compressed size
+    data[body: body + 64] = bytes(64)
+    mcap.write_bytes(bytes(data))
+    lines = []
+    extract([path], tmp_path / "ex", progress=False, log=lines.append)
+    ex = Extract(tmp_path / "ex")
+    assert 5 < len(ex) < 80 and [f.stamp_ns for f in ex.frames] == stamps[: len(ex)]
+    assert any("DAMAGED" in line for line in lines)
+
+
 def test_full_disk_leaves_no_extract_and_resume_completes(bag, tmp_path, monkeypatch):
     import skyeye_core.data.files as files
 
@@ -168,7 +193,7 @@ def test_shards_merge_into_the_same_extract_as_one_run(bag, tmp_path):
         extract([path], tmp_path / "many", shard=(i, 3), **QUIET)
     with pytest.raises(InputError, match="shard"):
         Extract(tmp_path / "many.shard-0-of-3")
-    merge(tmp_path / "many", log=lambda *a: None)
+    assert cli_main(["extract", "--merge", "--out", str(tmp_path / "many")]) == 0
     one, many = tmp_path / "one", tmp_path / "many"
     names = sorted(p.relative_to(one) for p in one.rglob("*") if p.is_file())
     assert names == sorted(p.relative_to(many) for p in many.rglob("*") if p.is_file())
