@@ -94,12 +94,15 @@ class ConfusionMeter:
         return np.where(known > 0, self.cm.sum(axis=1) / np.maximum(known, 1), 0.0)
 
     def to_dict(self, class_names: tuple[str, ...] | None = None) -> dict:
-        """JSON-ready summary: IoU per class (percent), mIoU, coverage, raw matrix."""
+        """JSON-ready summary: IoU per class (percent), mIoU (all classes, the paper's metric), ``miou_present``
+        (classes with GT cells only: a short drive may have no truck), coverage, raw matrix."""
         names = class_names or tuple(str(i) for i in range(self.num_classes))
         iou = self.iou()
+        present = (self.cm.sum(axis=1) + self.missed) > 0
         return {
             "iou": {n: round(float(v) * 100, 3) for n, v in zip(names, iou)},
             "miou": round(float(iou.mean()) * 100, 3),
+            "miou_present": round(float(iou[present].mean()) * 100, 3) if present.any() else 0.0,
             "coverage": round(self.coverage(), 5),
             "class_coverage": {n: round(float(v), 5) for n, v in zip(names, self.class_coverage())},
             "gt_cells": {n: int(v) for n, v in zip(names, self.cm.sum(axis=1) + self.missed)},

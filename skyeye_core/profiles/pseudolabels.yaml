@@ -22,6 +22,8 @@ ground_tolerance_m: 0.5   # keep flat-class points within this of the local grou
 ground_tile_m: 2.0        # local ground = mode of flat-point heights per tile (camera x, z)
 ground_bin_m: 0.1
 
+dynamic_window: [5, 30]   # (past, future) frames of the window whose dynamic-class points are used
+
 # dynamic consistency with the t0 FV label
 dynamic_consistency: true
 depth_consistency_rel: null   # e.g. 0.1 also requires |z - D0| < 10 % of the t0 depth

@@ -101,6 +101,7 @@ class PseudolabelConfig:
     ground_tolerance_m: float = 0.5
     ground_tile_m: float = 2.0
     ground_bin_m: float = 0.1
+    dynamic_window: tuple[int, int] = (5, 30)  # (past, future) frames of the window whose dynamic points are used
     # dynamic consistency with the t0 FV labels
     dynamic_consistency: bool = True
     depth_consistency_rel: float | None = None  # e.g. 0.1: also require |z - D0(u, v)| < 10 % of D0
@@ -133,6 +134,8 @@ class PseudolabelConfig:
 
         if self.window_past < 0 or self.window_future < 0:
             bad(f"window_past/window_future must be >= 0, got {self.window_past}/{self.window_future}")
+        if len(self.dynamic_window) != 2 or min(self.dynamic_window) < 0:
+            bad(f"dynamic_window must be (past, future) with both >= 0, got {self.dynamic_window}")
         if self.lift not in LIFT_MODES:
             bad(f"lift must be one of {LIFT_MODES}, got {self.lift!r}")
         if self.dynamic_mode not in DYNAMIC_MODES:

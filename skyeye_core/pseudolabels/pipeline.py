@@ -151,6 +151,7 @@ def pseudolabel_window(
     depth0_m: np.ndarray | None = None,
     T_grid_cam: np.ndarray | None = None,
     fov_mask_zx: np.ndarray | None = None,
+    source_offsets: list[int] | None = None,
 ) -> WindowResult:
     """Steps 2-7 for target frame t0.
 
@@ -166,6 +167,8 @@ def pseudolabel_window(
             ``cfg.depth_consistency_rel``); None skips them.
         T_grid_cam: (4, 4) t0 camera -> grid frame (None = identity: grid axes = camera axes).
         fov_mask_zx: (Z, X) bool cells to keep; None = ``bev_fov_mask`` when ``cfg.fov_mask``.
+        source_offsets: position of each cloud relative to t0 in the window (t0 = 0, the next labelled frame = 1);
+            dynamic points come only from clouds within ``cfg.dynamic_window``. None = every cloud counts as 0.
     """
     t_start = time.perf_counter()
     stats: dict = {}
@@ -178,6 +181,13 @@ def pseudolabel_window(
     camera_xz = (float(T_gc[0, 3]), float(T_gc[2, 3]))
     t1 = time.perf_counter()
     dyn = np.flatnonzero(np.isin(ids, np.asarray(BEV_DYNAMIC, dtype=ids.dtype)))
+    if source_offsets is not None and len(dyn):
+        if len(source_offsets) != len(clouds):
+            raise ValueError(f"pseudolabel_window: {len(source_offsets)} source offsets for {len(clouds)} clouds")
+        off = np.asarray(source_offsets)
+        use = (off >= -cfg.dynamic_window[0]) & (off <= cfg.dynamic_window[1])
+        cloud_of = np.searchsorted(np.cumsum([len(c) for c in clouds]), dyn, side="right")
+        dyn = dyn[use[cloud_of]]
     d_pts, d_ids = pts[dyn], ids[dyn]
     d_surf = None
     if cfg.dynamic_consistency and len(dyn):

@@ -152,8 +152,9 @@ def _run_job(job: _Job, on_done=None) -> list[dict]:
             if cfg.dynamic_consistency and (cfg.depth_consistency_rel is not None or cfg.free_space_check):
                 depth0 = ipm if ipm is not None else _read_depth(ex, job.depth, t0, (h, w))
             T_grid_cam = levelled_T_grid_cam(T0) if cfg.level_grid else None
+            k0 = sources.index(t0)
             r = pseudolabel_window(fv(t0), ex.K_of(t0), grid, cfg, clouds, Ts, depth0_m=depth0, T_grid_cam=T_grid_cam,
-                                   fov_mask_zx=fov)
+                                   fov_mask_zx=fov, source_offsets=[k - k0 for k in range(len(sources))])
             bev = r.bev_zx
             write_label_png(png, tensor_to_picture(bev))
             res.update(window_s=r.stats["seconds"]["window"], steps_s=r.stats["seconds"],

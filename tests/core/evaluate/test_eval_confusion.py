@@ -48,3 +48,8 @@ def test_valid_mask_and_shape_mismatch():
     assert cm.sum() == 1
     with pytest.raises(ValueError):
         confusion_matrix(np.zeros(3), np.zeros(4), 2)
+
+
+def test_miou_present_skips_classes_without_ground_truth():
+    d = ConfusionMeter(3).update(np.array([0, 0, 1]), np.array([0, 0, 1])).to_dict()
+    assert d["miou"] == pytest.approx(200 / 3, abs=1e-3) and d["miou_present"] == pytest.approx(100.0)
