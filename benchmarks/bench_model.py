@@ -137,6 +137,17 @@ def worker_ort(onnx_path: Path, wh: tuple[int, int], runs: int, threads: int, ou
     assert "torch" not in sys.modules, "the ONNX Runtime worker must not import torch"
     res = {"ort_ms": _stats(times), "ort_cpu_ms": _stats(cpu), "ort_peak_rss_mb": _peak_rss_mb(),
            "provider": model.provider}
+    if threads > 1:  # one thread: its CPU time is pure compute (no spin-waiting), the load-robust number
+        one = OnnxBevModel(onnx_path, num_threads=1, prefer_gpu=False)
+        w1, c1 = [], []
+        for i in range(max(2, runs // 2) + 1):
+            t, c = time.perf_counter(), time.process_time()
+            one.run(image, K)
+            if i:
+                w1.append(time.perf_counter() - t)
+                c1.append(time.process_time() - c)
+        res["ort_1thread_ms"] = _stats(w1)
+        res["ort_1thread_cpu_ms"] = _stats(c1)
     np.save(out.with_suffix(".cls.npy"), r.classes)
     np.save(out.with_suffix(".conf.npy"), r.confidence)
     out.write_text(json.dumps(res))
@@ -222,6 +233,9 @@ def write_markdown(data: dict) -> None:
         + ", ".join(f"{n}: {P[n]['ort_vs_torch']['classes_equal'] * 100:.3f} % equal classes, confidence "
                     f"max diff {P[n]['ort_vs_torch']['confidence_max_abs_diff']:.1e}" for n in P) + ".",
     ]
+    if lite and "ort_1thread_ms" in lite:
+        lines += ["", f"lite through ONNX Runtime with 1 thread: {lite['ort_1thread_ms']['median']:.0f} ms wall, "
+                  f"{lite['ort_1thread_cpu_ms']['median']:.0f} ms CPU per frame (median)."]
     if lite and "torch_ms_1thread" in lite:
         lines += ["", f"lite in torch eager with 1 thread: {lite['torch_ms_1thread']['median']:.0f} ms median "
                   "(torch's 2-thread OpenMP pool suffers most when other developers load the 2 cores)."]
@@ -233,12 +247,13 @@ def write_markdown(data: dict) -> None:
     if lite:
         ok = lite["ort_ms"]["median"] <= TARGET_LITE_MS
         faster = lite["ort_ms"]["median"] <= lite["torch_ms"]["median"]
-        cpu = lite["ort_cpu_ms"]["median"]
+        cpu = lite.get("ort_1thread_cpu_ms", lite["ort_cpu_ms"])["median"]
         lines.append(f"- lite <= {TARGET_LITE_MS:.0f} ms/frame through ONNX Runtime on 2 cores: "
-                     f"{'met' if ok else 'NOT met'} in wall time ({lite['ort_ms']['median']:.0f} ms median at load "
-                     f"{lite['load_avg_1min'][0]:.1f}); CPU time {cpu:.0f} ms/frame, i.e. "
-                     f"{cpu / 2:.0f}-{cpu:.0f} ms wall on an idle 2-core machine"
-                     f"{'' if cpu <= TARGET_LITE_MS else ' (over the target even then)'}.")
+                     f"{'met' if ok else 'NOT met'} in wall time on the shared box ({lite['ort_ms']['median']:.0f} ms "
+                     f"median at load {lite['load_avg_1min'][0]:.1f}). The compute itself is {cpu:.0f} ms of CPU per "
+                     f"frame (one ONNX Runtime thread, no spin-waiting), so an idle 2-core machine needs between "
+                     f"{cpu / 2:.0f} and {cpu:.0f} ms: "
+                     f"{'within the target' if cpu <= TARGET_LITE_MS else 'over the target even then'}.")
         lines.append(f"- ONNX Runtime not slower than torch eager (lite): {'met' if faster else 'NOT met'} "
                      f"({lite['ort_ms']['median']:.0f} vs {lite['torch_ms']['median']:.0f} ms).")
     if "paper" in P:

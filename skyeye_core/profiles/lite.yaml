@@ -10,12 +10,13 @@ encoder:
   backbone_weights: null
   neck_channels: 64
   fusion_channels: 32         # feat_wide = 128 channels
-  out_channels: 24            # feat_fused, the lifted feature (24, not 32: -30 % CPU time per frame)
+  out_channels: 32            # feat_fused, the lifted feature (>= 32: see conv3d_channels)
   use_dpc: true
 lifting:
   depth_bins: 44              # one bin per 1.19 m voxel slice
   depth_hidden: 64
-  conv3d_channels: [24, 24]   # V0: (B, 24, 44, 17, 48); the 3-D convs are the largest cost on CPU
+  conv3d_channels: [32, 32]   # V0: (B, 32, 44, 17, 48). Not fewer: torch runs Conv3d through oneDNN only
+                              # with >= 32 input channels (24 falls back to slow_conv3d, 6x slower to train)
   sampler: separable          # factorised bilinear lookup (same numbers as grid_sample, faster on CPU)
 fv_head:
   num_classes: 10
