@@ -13,12 +13,13 @@ opset whose GridSample takes 5-D inputs (the depth-distribution lookup is a 3-D 
 
 from __future__ import annotations
 
+import contextlib
 import copy
+import io
 import os
 import warnings
 from pathlib import Path
 
-import numpy as np
 import torch
 from torch import nn
 
@@ -97,7 +98,8 @@ def export_onnx(net: nn.Module, out_path: str | os.PathLike, image_wh: tuple[int
         shapes = {"image": {1: dim_h, 2: dim_w}, "intrinsics": None}
     tmp = out_path.with_name(f".{out_path.name}.tmp-{os.getpid()}")
     try:
-        with warnings.catch_warnings(), torch.no_grad():
+        log = io.StringIO()  # the exporter prints progress lines; keep them off the CLI's stdout
+        with warnings.catch_warnings(), torch.no_grad(), contextlib.redirect_stdout(log):
             warnings.simplefilter("ignore")
             program = torch.onnx.export(
                 graph, (image, K), None, dynamo=True, input_names=["image", "intrinsics"], output_names=names,
