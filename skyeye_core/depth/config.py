@@ -63,6 +63,8 @@ class LossConfig:
         smoothness_weight: edge-aware smoothness weight (divided by 2^scale).
         automask: Monodepth2 auto-masking (identity reprojection joins the per-pixel minimum).
         min_reprojection: per-pixel minimum over sources (else the mean).
+        full_res_scales: score every scale at full resolution (Monodepth2); False scores each
+            scale at its own resolution (Monodepth1, about half the loss cost).
     """
 
     source_offsets: tuple[int, ...] = (-1, 1)
@@ -70,6 +72,7 @@ class LossConfig:
     smoothness_weight: float = 1e-3
     automask: bool = True
     min_reprojection: bool = True
+    full_res_scales: bool = True
 
     def __post_init__(self) -> None:
         if not self.source_offsets or 0 in self.source_offsets:

@@ -61,11 +61,28 @@ def warp_source(src: torch.Tensor, depth_tgt: torch.Tensor, K: torch.Tensor, T_s
     return warped, valid.reshape(b, 1, h, w)
 
 
-def _box3(x: torch.Tensor) -> torch.Tensor:
-    """3x3 mean of an already 1-pixel-padded ``(B, C, H + 2, W + 2)`` -> ``(B, C, H, W)`` (separable sums;
-    several times faster than ``avg_pool2d`` on CPU, forward and backward)."""
+def _box3_sum(x: torch.Tensor) -> torch.Tensor:
     r = x[..., :, :-2] + x[..., :, 1:-1] + x[..., :, 2:]
-    return (r[..., :-2, :] + r[..., 1:-1, :] + r[..., 2:, :]) / 9.0
+    return r[..., :-2, :] + r[..., 1:-1, :] + r[..., 2:, :]
+
+
+class _Box3(torch.autograd.Function):
+    """3x3 mean of a 1-pixel-padded ``(B, C, H + 2, W + 2)`` -> ``(B, C, H, W)`` by separable sums.
+
+    The gradient of a box filter is the box filter of the zero-padded gradient; spelling it out
+    is ~3x faster on CPU than autograd through the slices (and than ``avg_pool2d``).
+    """
+
+    @staticmethod
+    def forward(ctx, x):
+        return _box3_sum(x) / 9.0
+
+    @staticmethod
+    def backward(ctx, g):
+        return _box3_sum(F.pad(g, (2, 2, 2, 2))) / 9.0
+
+
+_box3 = _Box3.apply
 
 
 def ssim_loss(x: torch.Tensor, y: torch.Tensor) -> torch.Tensor:
@@ -120,32 +137,57 @@ def reprojection_losses(target: torch.Tensor, sources: torch.Tensor, depth: torc
     return torch.cat(errs, dim=1)
 
 
+def _scale_K(K: torch.Tensor, f: float) -> torch.Tensor:
+    """Intrinsics (B, 3, 3) of an image resized by ``f`` (pixel-centre aware, as skyeye_core.geometry.scale_intrinsics)."""
+    out = K.clone()
+    out[:, 0, 0] = K[:, 0, 0] * f
+    out[:, 1, 1] = K[:, 1, 1] * f
+    out[:, 0, 2] = (K[:, 0, 2] + 0.5) * f - 0.5
+    out[:, 1, 2] = (K[:, 1, 2] + 0.5) * f - 0.5
+    return out
+
+
+def _identity(target: torch.Tensor, sources: torch.Tensor, ssim_weight: float) -> torch.Tensor:
+    with torch.no_grad():
+        e = torch.cat([photometric_error(sources[:, s], target, ssim_weight) for s in range(sources.shape[1])], 1)
+        return e + torch.randn_like(e) * 1e-5
+
+
 def depth_loss(sig: dict[int, torch.Tensor], to_depth, target: torch.Tensor, sources: torch.Tensor, K: torch.Tensor,
                T_src_tgt: torch.Tensor, cfg) -> tuple[torch.Tensor, dict[str, float]]:
     """The multi-scale self-supervised objective.
 
-    Each scale's sigmoid disparity is upsampled to full resolution (Monodepth2 v2), turned into
-    metres with ``to_depth`` and used to warp every source; the per-pixel minimum over the
-    sources (and, with auto-masking, over the un-warped sources plus a tiny noise) is averaged;
-    edge-aware smoothness at the scale's own resolution is added with weight
-    ``smoothness_weight / 2^scale``. Returns ``(loss, stats)`` with stats ``photometric``,
-    ``smoothness`` and ``automask_frac`` (share of pixels where a static source won).
+    With ``cfg.full_res_scales`` (Monodepth2) each scale's sigmoid disparity is upsampled to full
+    resolution; otherwise (cheaper) each scale is scored at its own resolution against
+    area-downsampled images with scaled intrinsics. The disparity is turned into metres with
+    ``to_depth`` and used to warp every source; the per-pixel minimum over the sources (and, with
+    auto-masking, over the un-warped sources plus a tiny noise) is averaged; edge-aware
+    smoothness at the scale's own resolution is added with weight ``smoothness_weight / 2^scale``.
+    Returns ``(loss, stats)`` with stats ``photometric``, ``smoothness`` and ``automask_frac``
+    (share of pixels where a static source won).
 
     Args:
         sig: {scale: (B, 1, H / 2^s, W / 2^s)} sigmoid disparities.
         cfg: a :class:`skyeye_core.depth.config.LossConfig`.
     """
     h, w = target.shape[-2:]
-    identity = None
-    if cfg.automask:
-        with torch.no_grad():
-            identity = torch.cat([photometric_error(sources[:, s], target, cfg.ssim_weight) for s in range(sources.shape[1])], 1)
-            identity = identity + torch.randn_like(identity) * 1e-5
+    full_identity = _identity(target, sources, cfg.ssim_weight) if cfg.automask else None
     total = target.new_zeros(())
     photo_sum, smooth_sum, masked = 0.0, 0.0, 0.0
     for scale, s in sig.items():
-        full = s if s.shape[-2:] == (h, w) else F.interpolate(s, size=(h, w), mode="bilinear", align_corners=False)
-        reproj = reprojection_losses(target, sources, to_depth(full), K, T_src_tgt, cfg.ssim_weight)
+        img_s = target if s.shape[-2:] == (h, w) else F.interpolate(target, size=s.shape[-2:], mode="area")
+        if cfg.full_res_scales or s.shape[-2:] == (h, w):
+            disp, tgt, src, Ks, identity = s, target, sources, K, full_identity
+            if s.shape[-2:] != (h, w):
+                disp = F.interpolate(s, size=(h, w), mode="bilinear", align_corners=False)
+        else:
+            hs, ws = s.shape[-2:]
+            disp, tgt = s, img_s
+            b, n = sources.shape[:2]
+            src = F.interpolate(sources.flatten(0, 1), size=(hs, ws), mode="area").unflatten(0, (b, n))
+            Ks = _scale_K(K, ws / w)
+            identity = _identity(tgt, src, cfg.ssim_weight) if cfg.automask else None
+        reproj = reprojection_losses(tgt, src, to_depth(disp), Ks, T_src_tgt, cfg.ssim_weight)
         if not cfg.min_reprojection:
             reproj = reproj.mean(1, keepdim=True)
         if identity is not None:
@@ -155,7 +197,6 @@ def depth_loss(sig: dict[int, torch.Tensor], to_depth, target: torch.Tensor, sou
         else:
             best = reproj.min(dim=1).values
         photo = best.mean()
-        img_s = target if scale == 0 else F.interpolate(target, size=s.shape[-2:], mode="area")
         smooth = smoothness_loss(s, img_s)
         total = total + photo + cfg.smoothness_weight * smooth / (2 ** scale)
         photo_sum += float(photo.detach())

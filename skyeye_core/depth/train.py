@@ -205,8 +205,8 @@ def _train(extracts, cfg: DepthConfig, out: Path, val, overwrite: bool, time_lim
     if not done and (not curve or curve[-1]["step"] != step):
         curve.append({"step": step, **{k: float(np.mean(v)) for k, v in acc.items() if v},
                       "lr": opt.param_groups[0]["lr"], "elapsed_s": round(elapsed0 + time.perf_counter() - t_start, 2)})
-        if val_items:
-            curve[-1].update({f"val_{k}": v for k, v in _validate(net, cfg, val_items).items()})
+    if val_items and curve and "val_abs_rel" not in curve[-1]:
+        curve[-1].update({f"val_{k}": v for k, v in _validate(net, cfg, val_items).items()})
     snapshot(done)
     elapsed = elapsed0 + time.perf_counter() - t_start
     final = curve[-1].get("loss", math.nan) if curve else math.nan

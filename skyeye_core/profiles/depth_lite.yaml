@@ -1,4 +1,4 @@
-# Self-supervised metric depth, "lite": sized to train on 2 CPU cores in ~20 minutes.
+# Self-supervised metric depth, "lite": sized for 2 CPU cores (~1.1 CPU-s per step of 6 -> 1200 steps in ~20-25 min idle).
 # Input 352x96 = half of the 704x192 lite image (same aspect); predictions are upsampled to the
 # extract's image size. Backbone from random init (nothing is downloaded).
 name: depth_lite
@@ -23,11 +23,12 @@ loss:
   smoothness_weight: 0.001
   automask: true
   min_reprojection: true
+  full_res_scales: false      # each scale at its own resolution: about half the loss cost on CPU
 augment:
   flip: true
   colour_jitter: 0.2
 train:
-  steps: 3000
+  steps: 1200
   batch_size: 6
   lr: 0.0003
   lr_decay: 0.1

@@ -24,6 +24,7 @@ loss:
   smoothness_weight: 0.001
   automask: true
   min_reprojection: true
+  full_res_scales: true
 augment:
   flip: true
   colour_jitter: 0.2

@@ -56,13 +56,14 @@ def test_a_few_hundred_steps_lower_the_loss(corridor, tmp_path):
 
 
 def test_training_resumes_from_its_checkpoint(corridor, tmp_path, monkeypatch):
-    ref = train_depth([corridor], tiny_profile(20), tmp_path / "ref.pt", **QUIET)
+    prof = tiny_profile(8, checkpoint_every=4, log_every=4)
+    ref = train_depth([corridor], prof, tmp_path / "ref.pt", **QUIET)
     real = losses_mod.depth_loss
     calls = {"n": 0}
 
     def dying(*a, **k):
         calls["n"] += 1
-        if calls["n"] == 15:
+        if calls["n"] == 7:
             raise KeyboardInterrupt
         return real(*a, **k)
 
@@ -70,20 +71,28 @@ def test_training_resumes_from_its_checkpoint(corridor, tmp_path, monkeypatch):
 
     monkeypatch.setattr(train_mod, "depth_loss", dying)
     with pytest.raises(KeyboardInterrupt):
-        train_depth([corridor], tiny_profile(20), tmp_path / "cut.pt", **QUIET)
+        train_depth([corridor], prof, tmp_path / "cut.pt", **QUIET)
     monkeypatch.setattr(train_mod, "depth_loss", real)
     logs = []
-    res = train_depth([corridor], tiny_profile(20), tmp_path / "cut.pt", progress=False, log=logs.append)
-    assert any("resuming at step 10" in line for line in logs)
-    assert [p["step"] for p in res.curve] == [10, 20]
+    res = train_depth([corridor], prof, tmp_path / "cut.pt", progress=False, log=logs.append)
+    assert any("resuming at step 4" in line for line in logs)
+    assert [p["step"] for p in res.curve] == [4, 8]
     assert res.curve[-1]["loss"] == pytest.approx(ref.curve[-1]["loss"], rel=1e-4)
     with pytest.raises(InputError, match="another profile"):
-        train_depth([corridor], tiny_profile(30), tmp_path / "cut.pt", **QUIET)
+        train_depth([corridor], tiny_profile(12, checkpoint_every=4, log_every=4), tmp_path / "cut.pt", **QUIET)
+
+
+def test_time_limit_stops_with_a_resumable_checkpoint(corridor, tmp_path):
+    res = train_depth([corridor], tiny_profile(50), tmp_path / "t.pt", time_limit_s=0.0, **QUIET)
+    assert res.steps == 1 and not res.already_complete
+    from skyeye_core.depth.checkpoint import load_checkpoint
+
+    assert load_checkpoint(tmp_path / "t.pt")["complete"] is False
 
 
 def test_predict_then_eval(corridor, tmp_path, capsys):
     ckpt = tmp_path / "d.pt"
-    train_depth([corridor], tiny_profile(10), ckpt, **QUIET)
+    train_depth([corridor], tiny_profile(2), ckpt, **QUIET)
     assert predict_depth(corridor, ckpt, **QUIET) == 12
     ex = Extract(corridor)
     pred = ex.depth_pred(3)
