@@ -51,6 +51,7 @@ def main() -> int:
     ap.add_argument("--profile", default="lite")
     ap.add_argument("--steps", type=int, help="override the profile's train.steps")
     ap.add_argument("--threads", type=int, default=2)
+    ap.add_argument("--time-limit-min", type=float, default=25.0, help="training wall-time bound (checkpoint kept)")
     ap.add_argument("--cache-dir", default=str(Path(tempfile.gettempdir()) / "skyeye_bench_depth"))
     ap.add_argument("--stage", choices=("data", "all"), default="all", help="data: only simulate + extract")
     ap.add_argument("--out", default=str(RESULTS))
@@ -77,12 +78,14 @@ def main() -> int:
         timings["extract_test_s"] = round(skyeye("extract", str(test_bag), "--out", str(test_ex), "--no-progress"), 1)
     if args.stage == "data":
         return 0
-    tag = f"{args.profile}_{args.steps or 'profile'}steps"
+    tag = f"{args.profile}_{args.steps or 'profile'}steps_{args.threads}thr"
     ckpt = cache / f"depth_{tag}.pt"
     train_cmd = ["train-depth", str(train_ex), "--profile", args.profile, "--out", str(ckpt), "--val", str(test_ex),
                  "--threads", str(args.threads), "--no-progress"]
     if args.steps:
         train_cmd += ["--steps", str(args.steps)]
+    if args.time_limit_min:
+        train_cmd += ["--time-limit-min", str(args.time_limit_min)]
     timings["train_wall_s"] = round(skyeye(*train_cmd), 1)
     timings["predict_wall_s"] = round(skyeye("predict-depth", str(test_ex), "--checkpoint", str(ckpt), "--overwrite",
                                              "--threads", str(args.threads), "--no-progress"), 1)
@@ -97,7 +100,8 @@ def main() -> int:
         "command": " ".join([".venv/bin/python benchmarks/bench_depth.py", *sys.argv[1:]]),
         "data": {"train_seeds": seeds, "test_seed": args.test_seed, "frames_per_drive": args.frames, "image_size": args.size},
         "profile": args.profile,
-        "train_steps": curve["steps"],
+        "train_steps_planned": curve["steps"],
+        "train_steps_done": curve["curve"][-1]["step"] if curve["curve"] else 0,
         "train_elapsed_s": round(curve["elapsed_s"], 1),
         "timings_s": timings,
         "heldout": {"mean": ev["mean"], "pooled": ev["pooled"], "bands": ev["bands"], "images": ev["images"],

@@ -70,6 +70,12 @@ class ExtractWriter:
                 continue
             (self.staging / d).mkdir(exist_ok=True)
 
+    @classmethod
+    def is_complete(cls, out: str | Path, fingerprint: dict) -> bool:
+        """``out`` holds a finished extract written with ``fingerprint`` (nothing to redo)."""
+        prev = cls._read_fp(Path(out) / "manifest.json", key="fingerprint")
+        return prev is not None and prev == json.loads(json.dumps(fingerprint))
+
     @staticmethod
     def _read_fp(path: Path, key: str | None = None):
         try:

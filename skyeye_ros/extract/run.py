@@ -8,6 +8,7 @@ staging directory; the metadata is written last and the directory renamed into p
 
 from __future__ import annotations
 
+import json
 import sys
 from dataclasses import dataclass
 from pathlib import Path
@@ -108,6 +109,22 @@ def extract(bags: list[str | Path], out: str | Path, topics: str | Path | None =
             resolve_bag_path(b)  # InputError for a path that is not a bag, before any progress output
     tm = load_topic_map(topics)
     out = Path(out)
+    target = shard_dir(out, *shard) if shard else out
+    fingerprint = {
+        "schema_version": SCHEMA_VERSION,
+        "bags": [{"path": str(b), "bytes": _bag_size(b)} for b in bags],
+        "topic_map": {**tm.roles(), "base_frame": tm.base_frame, "camera_frame": tm.camera_frame},
+        "options": config_to_dict(config),
+        "grid": grid,
+        "intrinsics_from": intrinsics_from,
+        "T_base_cam_override": None if T_base_cam is None else np.asarray(T_base_cam).reshape(16).tolist(),
+    }
+    if not overwrite and ExtractWriter.is_complete(target, fingerprint):
+        n = int(json.loads((target / "manifest.json").read_text())["num_frames"])
+        log(f"{target}: already complete with these inputs and options; nothing to do")
+        return ExtractResult(target, n, 0, Summary(), up_to_date=True)
+    if target.exists() and not overwrite:
+        raise InputError(f"{target}: already exists (from other inputs or options); pass --overwrite or choose another --out")
     # ---- pass 1: index every bag ---------------------------------------------------------
     scans: list[BagScan] = []
     with _progress(None, "index", progress) as bar:
@@ -139,20 +156,7 @@ def extract(bags: list[str | Path], out: str | Path, topics: str | Path | None =
     per_frame_K = any(not np.allclose(K, Ks[0]) for K in Ks)
     n = len(planned)
     owned = shard_range(n, *shard) if shard else range(n)
-    target = shard_dir(out, *shard) if shard else out
-    fingerprint = {
-        "schema_version": SCHEMA_VERSION,
-        "bags": [{"path": str(b), "bytes": _bag_size(b)} for b in bags],
-        "topic_map": {**tm.roles(), "base_frame": tm.base_frame, "camera_frame": tm.camera_frame},
-        "options": config_to_dict(config),
-        "grid": grid_name,
-        "intrinsics_from": intrinsics_from,
-        "T_base_cam_override": None if T_base_cam is None else np.asarray(T_base_cam).reshape(16).tolist(),
-    }
     writer = ExtractWriter(target, fingerprint, overwrite=overwrite, png_compression=config.png_compression)
-    if writer.complete:
-        log(f"{target}: already complete with these inputs and options; nothing to do")
-        return ExtractResult(target, n, 0, summary, up_to_date=True)
     # ---- pass 2: frame files ----------------------------------------------------------------
     jobs = [FrameJobs({}, {}, {}, {}) for _ in bags]
     for f in planned:
