@@ -13,7 +13,8 @@ dynamic_mode: box         # box | cluster (no boxes) | points (no clustering, no
 min_depth_m: 0.1
 max_depth_m: 40.0         # per-source maximum z-depth
 pixel_stride: 1           # lift every n-th pixel in u and v
-voxel_m: null             # per-frame voxel downsampling; null = the grid's BEV cell edge
+voxel_m: null             # per-frame voxel downsampling in x, z; null = the grid's BEV cell edge
+voxel_y_m: null           # ... in y (down); null = 3 x voxel_m
 ipm_camera_height_m: null # null = z of T_base_cam (base_link on the ground)
 
 # ground/height filter for road, sidewalk, terrain

@@ -2,6 +2,8 @@
 
 Each source frame is lifted once and downsampled to one point per (voxel, class) in its own camera frame, so a
 window's cloud holds at most ``frames x voxels-in-view`` points whatever the image size (the memory bound).
+Voxels are the BEV cell in x and z and coarser in y (camera down: votes are per BEV column, and a facade would
+otherwise put a hundred points in every cell).
 The cloud is then carried into t0 with ``T_cam0_cami = inv(T_odom_cam0) @ T_odom_cami``.
 """
 
@@ -40,19 +42,20 @@ class FrameCloud:
 
 
 def voxel_downsample(
-    points: np.ndarray, bev_ids: np.ndarray, voxel_m: float, counts: np.ndarray | None = None
+    points: np.ndarray, bev_ids: np.ndarray, voxel_m, counts: np.ndarray | None = None
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """One point per occupied (voxel, class): the first point of each, with summed counts.
 
     Args:
         points: (N, 3) metres; bev_ids: (N,) uint8; counts: (N,) weights (default 1 each).
+        voxel_m: voxel edge, metres: one number, or (3,) edges along x, y, z.
     Returns:
         ``(points (M, 3) float32, bev_ids (M,) uint8, counts (M,) int32)``, M <= N, sorted by voxel key.
     """
     n = len(points)
     if n == 0:
         return points.reshape(0, 3).astype(np.float32), bev_ids[:0].astype(np.uint8), np.zeros(0, np.int32)
-    q = np.floor(points / voxel_m).astype(np.int64)
+    q = np.floor(points / np.asarray(voxel_m, dtype=np.float32)).astype(np.int64)
     q -= q.min(axis=0)
     span = q.max(axis=0) + 1
     if float(span[0]) * float(span[1]) * float(span[2]) * 256 >= 2**62:
@@ -74,7 +77,7 @@ def frame_cloud(
     depth_m: np.ndarray,
     K: np.ndarray,
     *,
-    voxel_m: float,
+    voxel_m,
     min_depth_m: float = 0.1,
     max_depth_m: float = 40.0,
     pixel_stride: int = 1,

@@ -94,7 +94,8 @@ class PseudolabelConfig:
     min_depth_m: float = 0.1
     max_depth_m: float = 40.0
     pixel_stride: int = 1
-    voxel_m: float | None = None  # per-frame voxel downsampling; None = the grid's BEV cell edge
+    voxel_m: float | None = None  # per-frame voxel downsampling in x, z; None = the grid's BEV cell edge
+    voxel_y_m: float | None = None  # ... in y (down); None = 3 x that
     ipm_camera_height_m: float | None = None  # None = height of the camera above base_link (z of T_base_cam)
     # ground / height filter for flat classes (road, sidewalk, terrain)
     ground_filter: bool = True
@@ -144,7 +145,7 @@ class PseudolabelConfig:
             bad(f"need 0 <= min_depth_m < max_depth_m < inf, got {self.min_depth_m}, {self.max_depth_m}")
         if self.pixel_stride < 1:
             bad(f"pixel_stride must be >= 1, got {self.pixel_stride}")
-        for name in ("voxel_m", "ipm_camera_height_m", "depth_consistency_rel"):
+        for name in ("voxel_m", "voxel_y_m", "ipm_camera_height_m", "depth_consistency_rel"):
             v = getattr(self, name)
             if v is not None and not (v > 0 and math.isfinite(v)):
                 bad(f"{name} must be > 0 (or null), got {v}")
@@ -172,9 +173,11 @@ class PseudolabelConfig:
         """BEV ids of the static classes, highest priority first."""
         return tuple(BEV_CLASSES.index(n) for n in self.static_priority)
 
-    def voxel_for(self, bev_cell_m: float) -> float:
-        """Per-frame downsampling voxel edge for a grid with BEV cells of ``bev_cell_m``."""
-        return self.voxel_m if self.voxel_m is not None else float(bev_cell_m)
+    def voxel_for(self, bev_cell_m: float) -> tuple[float, float, float]:
+        """Per-frame downsampling voxel edges (x, y, z) for a grid with BEV cells of ``bev_cell_m``."""
+        v = self.voxel_m if self.voxel_m is not None else float(bev_cell_m)
+        vy = self.voxel_y_m if self.voxel_y_m is not None else 3.0 * v
+        return (v, vy, v)
 
 
 def default_profile_path() -> Path:

@@ -57,7 +57,7 @@ def dynamic_consistency_mask(
     dyn = np.isin(bev_ids, np.asarray(dynamic_ids, dtype=bev_ids.dtype))
     if not dyn.any():
         return (keep, on_surface) if return_on_surface else keep
-    p = np.asarray(points_cam0[dyn], dtype=np.float64)
+    p = points_cam0[dyn]
     h, w = fv_labels0.shape
     z = p[:, 2]
     ok = z > 1e-3

@@ -11,7 +11,35 @@ from __future__ import annotations
 import numpy as np
 from sklearn.cluster import DBSCAN
 
-__all__ = ["cluster_points"]
+__all__ = ["cluster_points", "voxel_representatives"]
+
+
+def _voxel_keys(p: np.ndarray, voxel_m: float, ids: np.ndarray | None = None) -> np.ndarray:
+    q = np.floor(np.asarray(p, dtype=np.float64) / voxel_m).astype(np.int64)
+    q -= q.min(axis=0)
+    span = q.max(axis=0) + 1
+    key = q[:, 0]
+    for k in range(1, q.shape[1]):
+        key = key * span[k] + q[:, k]
+    return key if ids is None else key * 256 + ids.astype(np.int64)
+
+
+def voxel_representatives(points: np.ndarray, voxel_m: float, ids: np.ndarray | None = None,
+                          flags: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray | None]:
+    """One point per occupied (voxel, id): ``(index array into points, flags OR-ed over each voxel or None)``.
+
+    Args:
+        points: (N, D) metres (D = 2 or 3); ids: (N,) class ids kept apart (None = one class).
+        flags: (N,) bool per point (e.g. "on the t0 surface").
+    """
+    if len(points) == 0:
+        return np.zeros(0, dtype=np.int64), (np.zeros(0, dtype=bool) if flags is not None else None)
+    _, rep, inv = np.unique(_voxel_keys(points, voxel_m, ids), return_index=True, return_inverse=True)
+    if flags is None:
+        return rep, None
+    anyf = np.zeros(len(rep), dtype=bool)
+    np.logical_or.at(anyf, inv.reshape(-1), np.asarray(flags, dtype=bool))
+    return rep, anyf
 
 
 def cluster_points(
@@ -38,11 +66,7 @@ def cluster_points(
     if len(p) == 0:
         return []
     if voxel_m:
-        q = np.floor(p / voxel_m).astype(np.int64)
-        q -= q.min(axis=0)
-        span = q.max(axis=0) + 1
-        key = (q[:, 0] * span[1] + q[:, 1]) * span[2] + q[:, 2]
-        _, rep, inverse = np.unique(key, return_index=True, return_inverse=True)
+        _, rep, inverse = np.unique(_voxel_keys(p, voxel_m), return_index=True, return_inverse=True)
     else:
         rep, inverse = np.arange(len(p)), np.arange(len(p))
     if len(rep) < min(min_samples, min_cluster_points):

@@ -16,14 +16,14 @@ from typing import Callable
 import numpy as np
 
 from ..classes import BEV_DYNAMIC, BEV_STATIC, IGNORE_ID, bev_id
-from ..geometry import GridSpec, bev_fov_mask, inv_T, transform_points
+from ..geometry import GridSpec, bev_fov_mask, inv_T
 from .accumulate import FrameCloud, accumulate, frame_cloud
 from .boxes import Box, box_from_cluster, rasterise_boxes
 from .config import PseudolabelConfig
 from .densify import cell_index, close_fill, majority_labels, vote_counts
 from .dynamic_filter import dynamic_consistency_mask
 from .ellipse import fit_ellipse_ransac
-from .instances import cluster_points
+from .instances import cluster_points, voxel_representatives
 from .merge import DYNAMIC_PAINT_ORDER, merge_layers, paint_point_cells
 
 __all__ = ["WindowResult", "pseudolabel_window", "lift_frame", "FrameCloudCache", "pseudolabel"]
@@ -117,7 +117,7 @@ def _dynamic_layer(points: np.ndarray, ids: np.ndarray, cells: np.ndarray, on_su
             continue
         pc = cfg.dynamic.for_bev_id(cid)
         clusters = cluster_points(pts, eps_m=pc.eps_m, min_samples=pc.min_samples, min_cluster_points=pc.min_cluster_points,
-                                  voxel_m=cfg.cluster_voxel_m, in_3d=cfg.cluster_in_3d)
+                                  voxel_m=None, in_3d=cfg.cluster_in_3d)
         if on_surface is not None:
             surf = on_surface[sel]
             clusters = [c for c in clusters if int(surf[c].sum()) >= cfg.min_surface_points]
@@ -129,8 +129,8 @@ def _dynamic_layer(points: np.ndarray, ids: np.ndarray, cells: np.ndarray, on_su
                 paint_point_cells(layer, c, cid, grid, k, it)
                 continue
             xz = c[:, [0, 2]].astype(np.float64)
-            # RANSAC on one point per cluster voxel (ground plane): bounded cost, uniform density
-            _, first = np.unique(np.floor(xz / cfg.cluster_voxel_m).astype(np.int64), axis=0, return_index=True)
+            # RANSAC on one point per ground-plane cell of the cluster voxel: uniform density, bounded cost
+            first, _ = voxel_representatives(xz, cfg.cluster_voxel_m)
             e = fit_ellipse_ransac(xz[first], iterations=cfg.ransac_iterations, inlier_m=cfg.ransac_inlier_m,
                                    min_points=cfg.ransac_min_points, max_semi_axis=pc.length_m[1], rng=rng)
             class_boxes.append(box_from_cluster(xz, e, cid, pc.length_m, pc.width_m, camera_xz=camera_xz,
@@ -191,7 +191,8 @@ def pseudolabel_window(
     d_pts, d_ids = pts[dyn], ids[dyn]
     d_surf = None
     if cfg.dynamic_consistency and len(dyn):
-        p_cam0 = transform_points(inv_T(T_gc), d_pts)
+        T_cg = inv_T(T_gc)
+        p_cam0 = d_pts @ np.ascontiguousarray(T_cg[:3, :3].T, dtype=np.float32) + T_cg[:3, 3].astype(np.float32)
         has_d0 = depth0_m is not None
         fs = (cfg.free_space_margin_m, cfg.free_space_margin_rel) if cfg.free_space_check and has_d0 else None
         behind = {c: cfg.dynamic.for_bev_id(c).length_m[1] for c in BEV_DYNAMIC}
@@ -201,6 +202,11 @@ def pseudolabel_window(
         stats["dynamic_points_rejected"] = int((~ok).sum())
         d_pts, d_ids = d_pts[ok], d_ids[ok]
         d_surf = surf[ok] if fs is not None else None
+    if len(d_pts) and cfg.cluster_voxel_m:
+        # one point per cluster voxel and class bounds every later dynamic step
+        rep, d_surf = voxel_representatives(d_pts, cfg.cluster_voxel_m, d_ids, d_surf)
+        d_pts, d_ids = d_pts[rep], d_ids[rep]
+    stats["dynamic_points"] = len(d_pts)
     t2 = time.perf_counter()
     cells = cell_index(pts, grid)
     votes = vote_counts(pts, ids, grid, BEV_STATIC, cells=cells)
