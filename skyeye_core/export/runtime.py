@@ -53,11 +53,15 @@ class OnnxBevModel:
         path: the ``.onnx`` file.
         num_threads: intra-op threads (0 = onnxruntime's default).
         prefer_gpu: use CUDA when available.
+        spin: let idle intra-op threads busy-wait (onnxruntime's default). Off here: on a shared
+            CPU (a robot computer running a whole stack) spinning threads steal cycles from other
+            nodes and measured slower under load (benchmarks/results/model.md).
     Raises:
         InputError: the file is missing, not ONNX, or not a SkyEye export.
     """
 
-    def __init__(self, path: str | os.PathLike, num_threads: int = 0, prefer_gpu: bool = True) -> None:
+    def __init__(self, path: str | os.PathLike, num_threads: int = 0, prefer_gpu: bool = True,
+                 spin: bool = False) -> None:
         import onnxruntime as ort
 
         self.path = Path(path)
@@ -68,6 +72,7 @@ class OnnxBevModel:
             opts.intra_op_num_threads = int(num_threads)
             opts.inter_op_num_threads = 1
         opts.graph_optimization_level = ort.GraphOptimizationLevel.ORT_ENABLE_ALL
+        opts.add_session_config_entry("session.intra_op.allow_spinning", "1" if spin else "0")
         try:
             self.session = ort.InferenceSession(str(self.path), sess_options=opts, providers=choose_providers(prefer_gpu))
         except Exception as exc:  # onnxruntime raises its own exception types
@@ -105,6 +110,11 @@ class OnnxBevModel:
         """
         if image_rgb.dtype != np.uint8 or image_rgb.ndim != 3 or image_rgb.shape[2] != 3:
             raise InputError(f"image: expected uint8 (H, W, 3) RGB, got {image_rgb.dtype} {image_rgb.shape}")
+        K = np.asarray(K, dtype=np.float64)
+        if K.shape != (3, 3) or not np.all(np.isfinite(K)) or K[0, 0] <= 0 or K[1, 1] <= 0:
+            raise InputError(f"intrinsics: expected a finite 3x3 K with fx, fy > 0, got {K.tolist()}")
+        if abs(K[0, 1]) > 1e-6 * K[0, 0]:
+            raise InputError(f"intrinsics: skew K[0,1] = {K[0, 1]} is not supported (the model assumes zero skew)")
         feeds = {
             "image": np.ascontiguousarray(image_rgb[None]),
             "intrinsics": np.asarray(K, dtype=np.float32).reshape(1, 3, 3),

@@ -2,20 +2,10 @@
 
 from __future__ import annotations
 
+from ._args import size_wh
+
 NAME = "export"
 HELP = "export a checkpoint (or --random-init --profile P) to an ONNX model for the node and replay"
-
-
-def _size(text: str) -> tuple[int, int]:
-    import argparse
-
-    try:
-        w, h = (int(v) for v in text.lower().split("x"))
-        if w > 0 and h > 0:
-            return w, h
-    except ValueError:
-        pass
-    raise argparse.ArgumentTypeError(f"expected WxH (e.g. 704x192), got {text!r}")
 
 
 def add_arguments(p) -> None:
@@ -23,7 +13,7 @@ def add_arguments(p) -> None:
     p.add_argument("--random-init", action="store_true", help="export an untrained network of --profile")
     p.add_argument("--profile", metavar="P", help="profile name (paper, lite) or YAML; needed with --random-init")
     p.add_argument("--out", required=True, metavar="model.onnx", help="ONNX file to write")
-    p.add_argument("--size", type=_size, metavar="WxH", help="example input size (default: the profile's; "
+    p.add_argument("--size", type=size_wh, metavar="WxH", help="example input size (default: the profile's; "
                    "the graph accepts any H, W)")
     p.add_argument("--with-logits", action="store_true", help="add the bev_logits output")
     p.add_argument("--seed", type=int, default=0, help="seed of --random-init")

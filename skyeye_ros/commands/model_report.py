@@ -2,25 +2,15 @@
 
 from __future__ import annotations
 
+from ._args import size_wh
+
 NAME = "model-report"
 HELP = "count parameters and MACs (torch flop counter) of a model profile at an input size"
 
 
-def _size(text: str) -> tuple[int, int]:
-    import argparse
-
-    try:
-        w, h = (int(v) for v in text.lower().split("x"))
-        if w > 0 and h > 0:
-            return w, h
-    except ValueError:
-        pass
-    raise argparse.ArgumentTypeError(f"expected WxH (e.g. 704x192), got {text!r}")
-
-
 def add_arguments(p) -> None:
     p.add_argument("--profile", required=True, metavar="P", help="profile name (paper, lite) or YAML file")
-    p.add_argument("--size", type=_size, metavar="WxH", help="input size (default: the profile's image_wh)")
+    p.add_argument("--size", type=size_wh, metavar="WxH", help="input size (default: the profile's image_wh)")
     p.add_argument("--with-fv", action="store_true", help="also count both heads (training forward)")
     p.add_argument("--json", action="store_true", help="print JSON instead of a table")
 
