@@ -44,6 +44,7 @@ level_grid: true          # grid z = viewing direction on the ground, y = gravit
 # instances (DBSCAN in 3D per class) and boxes (RANSAC ellipse, class priors)
 cluster_voxel_m: 0.1      # downsampling before DBSCAN; sizes below count these voxels
 cluster_in_3d: true
+max_cluster_points: 10000 # per class; above it the DBSCAN voxel grows 1.5x until under (bounds the cost)
 dynamic:
   person:      {eps_m: 0.3, min_samples: 5,  min_cluster_points: 8,  length_m: [0.4, 1.0], width_m: [0.4, 1.0]}
   two_wheeler: {eps_m: 0.3, min_samples: 5,  min_cluster_points: 20, length_m: [1.5, 2.2], width_m: [0.5, 1.0]}

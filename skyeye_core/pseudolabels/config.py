@@ -120,6 +120,7 @@ class PseudolabelConfig:
     # instances and boxes
     cluster_voxel_m: float = 0.1
     cluster_in_3d: bool = True
+    max_cluster_points: int = 10000  # per class; above it the DBSCAN voxel grows by 1.5x until under (bounded cost)
     dynamic: DynamicConfig = field(default_factory=DynamicConfig)
     ransac_iterations: int = 200
     ransac_min_points: int = 5
@@ -161,6 +162,8 @@ class PseudolabelConfig:
             bad("closing_kernel_cells must be >= 1 and closing_iterations >= 0")
         if self.min_surface_points < 0:
             bad(f"min_surface_points must be >= 0, got {self.min_surface_points}")
+        if self.max_cluster_points < 100:
+            bad(f"max_cluster_points must be >= 100, got {self.max_cluster_points}")
         if self.min_votes < 1:
             bad(f"min_votes must be >= 1, got {self.min_votes}")
         if self.ransac_iterations < 1 or self.ransac_min_points < 5:

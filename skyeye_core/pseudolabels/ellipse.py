@@ -128,6 +128,7 @@ def fit_ellipse_ransac(
     max_semi_axis: float = np.inf,
     rng: np.random.Generator | int | None = 0,
     refit: bool = True,
+    max_points: int = 2000,
 ) -> Ellipse | None:
     """Robust ellipse through ``points`` (N, 2) metres, or None when no hypothesis is an ellipse.
 
@@ -137,12 +138,16 @@ def fit_ellipse_ransac(
         min_points: size of each random set (>= 5; > 5 gives least-squares hypotheses).
         max_semi_axis: reject ellipses with a longer semi-axis (metres).
         rng: generator or seed (fixed seed = reproducible).
+        max_points: more points are randomly subsampled to this many (bounds the cost).
     """
     p = np.asarray(points, dtype=np.float64).reshape(-1, 2)
     n = len(p)
     if n < max(5, min_points):
         return None
     rng = rng if isinstance(rng, np.random.Generator) else np.random.default_rng(rng)
+    if n > max_points:
+        p = p[np.sort(rng.choice(n, size=max_points, replace=False))]
+        n = max_points
     mean = p.mean(axis=0)
     scale = float(np.sqrt(((p - mean) ** 2).sum(axis=1).mean()))
     if not scale > 1e-9:

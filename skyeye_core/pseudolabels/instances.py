@@ -37,9 +37,7 @@ def voxel_representatives(points: np.ndarray, voxel_m: float, ids: np.ndarray | 
     _, rep, inv = np.unique(_voxel_keys(points, voxel_m, ids), return_index=True, return_inverse=True)
     if flags is None:
         return rep, None
-    anyf = np.zeros(len(rep), dtype=bool)
-    np.logical_or.at(anyf, inv.reshape(-1), np.asarray(flags, dtype=bool))
-    return rep, anyf
+    return rep, np.bincount(inv.reshape(-1), weights=np.asarray(flags, dtype=np.float64), minlength=len(rep)) > 0
 
 
 def cluster_points(

@@ -116,6 +116,15 @@ def _dynamic_layer(points: np.ndarray, ids: np.ndarray, cells: np.ndarray, on_su
             paint_point_cells(layer, pts, cid, grid, k, it)
             continue
         pc = cfg.dynamic.for_bev_id(cid)
+        voxel = cfg.cluster_voxel_m
+        while len(pts) > cfg.max_cluster_points:  # bound DBSCAN's cost (noisy depth spreads objects out)
+            voxel *= 1.5
+            rep, surf_rep = voxel_representatives(pts, voxel, None, None if on_surface is None else on_surface[sel])
+            sel, pts = sel[rep], pts[rep]
+            if on_surface is not None:
+                on_surface = on_surface.copy()
+                on_surface[sel] = surf_rep
+            stats[f"cluster_voxel_{name}"] = round(voxel, 3)
         clusters = cluster_points(pts, eps_m=pc.eps_m, min_samples=pc.min_samples, min_cluster_points=pc.min_cluster_points,
                                   voxel_m=None, in_3d=cfg.cluster_in_3d)
         if on_surface is not None:
