@@ -86,7 +86,17 @@ def main() -> int:
         train_cmd += ["--steps", str(args.steps)]
     if args.time_limit_min:
         train_cmd += ["--time-limit-min", str(args.time_limit_min)]
-    timings["train_wall_s"] = round(skyeye(*train_cmd), 1)
+    reused = False
+    if ckpt.exists():
+        sys.path.insert(0, str(REPO))
+        from skyeye_core.depth.checkpoint import load_checkpoint
+
+        reused = bool(load_checkpoint(ckpt).get("complete"))
+    if reused and Path(args.out).is_file():  # keep the timings of the run that trained it
+        timings.update(json.loads(Path(args.out).read_text()).get("timings_s", {}))
+        print(f"{ckpt}: already trained; re-scoring it")
+    else:
+        timings["train_wall_s"] = round(skyeye(*train_cmd), 1)
     timings["predict_wall_s"] = round(skyeye("predict-depth", str(test_ex), "--checkpoint", str(ckpt), "--overwrite",
                                              "--threads", str(args.threads), "--no-progress"), 1)
     eval_json = cache / f"eval_{tag}.json"

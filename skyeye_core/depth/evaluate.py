@@ -75,8 +75,7 @@ def eval_depth(extract_dir: str | Path, out: str | Path | None = None, min_depth
             continue
         rows.append(m)
         for k, (lo, hi) in enumerate(bands):
-            g = np.where((gt > lo) & (gt <= hi), gt, 0.0)
-            mb = depth_metrics(pred, g, max(lo, min_depth_m), min(hi, max_depth_m))
+            mb = depth_metrics(pred, gt, min_depth_m, max_depth_m, mask=(gt > lo) & (gt <= hi))
             if mb:
                 band_rows[k].append(mb)
     n_gt = sum(1 for f in ex.frames if f.has.get("depth_gt"))

@@ -113,5 +113,7 @@ def test_eval_known_answer(tmp_path):
     res = eval_depth(ex_dir, log=lambda *a: None)
     assert res["mean"]["abs_rel"] == pytest.approx(0.1, abs=2e-3)  # float16 storage
     assert res["mean"]["a1"] == 1.0 and res["median_scaling"] is False
+    bands = [b for b in res["bands"] if b["pixels"]]
+    assert len(bands) >= 2 and all(b["abs_rel"] == pytest.approx(0.1, abs=2e-3) for b in bands)
     with pytest.raises(InputError, match="nothing to evaluate"):
         eval_depth(write_corridor_extract(tmp_path / "d", n=2, wh=(32, 16)), log=lambda *a: None)
