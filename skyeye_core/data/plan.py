@@ -129,7 +129,8 @@ class Summary:
             self.counts[(bag, reason)] += int(n)
 
     def dropped_frames(self) -> int:
-        return sum(n for (_, r), n in self.counts.items() if r.startswith("image"))
+        """Images that did not become frames (duplicates, rejected, not covered by odometry)."""
+        return sum(n for (_, r), n in self.counts.items() if r.startswith("image") and ("dropped" in r or "rejected" in r))
 
     def lines(self) -> list[str]:
         out = [f"{bag}: {n} {reason}" for (bag, reason), n in sorted(self.counts.items())]
