@@ -109,6 +109,11 @@ def train_depth(extracts, profile: str | Path | DepthConfig, out: str | Path, st
         torch.set_num_threads(before)
 
 
+def _without_steps(config: dict) -> dict:
+    """A checkpoint's config without ``train.steps`` (a longer schedule may extend a run)."""
+    return {**config, "train": {k: v for k, v in config["train"].items() if k != "steps"}}
+
+
 def _train(extracts, cfg: DepthConfig, out: Path, val, overwrite: bool, time_limit_s, progress: bool, log) -> TrainResult:
     tc = cfg.train
     extracts = [Path(e) for e in extracts]
@@ -117,8 +122,14 @@ def _train(extracts, cfg: DepthConfig, out: Path, val, overwrite: bool, time_lim
     state = None
     if out.exists() and not overwrite:
         state = load_checkpoint(out)
-        if state["config"] != depth_config_to_dict(cfg):
+        if _without_steps(state["config"]) != _without_steps(depth_config_to_dict(cfg)):
             raise InputError(f"{out}: checkpoint of another profile/config; choose another --out or pass --overwrite")
+        if state["config"]["train"]["steps"] != tc.steps and tc.steps and tc.steps > state["step"]:
+            # a longer schedule (--steps N): continue from the checkpoint; the LR follows the new schedule
+            log(f"{out}: extending the schedule from {state['config']['train']['steps']} to {tc.steps} steps")
+            state["complete"] = False
+        elif state["config"] != depth_config_to_dict(cfg):
+            raise InputError(f"{out}: checkpoint trained for {state['step']} steps; --steps must be larger to extend it")
         if state.get("complete"):
             log(f"{out}: already trained ({state['step']} steps); nothing to do")
             return TrainResult(out, state["step"], state["curve"][-1]["loss"] if state["curve"] else math.nan,

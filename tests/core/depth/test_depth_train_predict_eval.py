@@ -79,7 +79,15 @@ def test_training_resumes_from_its_checkpoint(corridor, tmp_path, monkeypatch):
     assert [p["step"] for p in res.curve] == [4, 8]
     assert res.curve[-1]["loss"] == pytest.approx(ref.curve[-1]["loss"], rel=1e-4)
     with pytest.raises(InputError, match="another profile"):
-        train_depth([corridor], tiny_profile(12, checkpoint_every=4, log_every=4), tmp_path / "cut.pt", **QUIET)
+        train_depth([corridor], tiny_profile(8, checkpoint_every=4, log_every=4, lr=5e-4), tmp_path / "cut.pt", **QUIET)
+    with pytest.raises(InputError, match="must be larger"):
+        train_depth([corridor], tiny_profile(6, checkpoint_every=4, log_every=4), tmp_path / "cut.pt", **QUIET)
+    # a longer schedule extends the finished run from where it stopped
+    logs = []
+    longer = train_depth([corridor], tiny_profile(12, checkpoint_every=4, log_every=4), tmp_path / "cut.pt",
+                         progress=False, log=logs.append)
+    assert any("extending the schedule from 8 to 12" in line for line in logs)
+    assert longer.steps == 12 and [p["step"] for p in longer.curve] == [4, 8, 12]
 
 
 def test_time_limit_stops_with_a_resumable_checkpoint(corridor, tmp_path):
