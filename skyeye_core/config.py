@@ -23,7 +23,7 @@ from typing import Any, TypeVar
 
 import yaml
 
-__all__ = ["ConfigError", "load_config", "config_from_dict", "config_to_dict", "replace_config"]
+__all__ = ["ConfigError", "load_config", "config_from_dict", "config_to_dict", "replace_config", "read_profile_yaml"]
 
 T = TypeVar("T")
 
@@ -105,3 +105,27 @@ def replace_config(cfg: T, overrides: dict) -> T:
     merged = config_to_dict(cfg)
     merged.update(overrides)
     return config_from_dict(type(cfg), merged, f"{type(cfg).__name__} override")
+
+
+def read_profile_yaml(name_or_path: str | Path, packaged: tuple[str, ...], prefix: str = "",
+                      kind: str = "profile") -> tuple[str, dict]:
+    """The mapping of a packaged profile (``skyeye_core/profiles/<prefix><name>.yaml``) or of a YAML file.
+
+    Returns ``(where, data)``: ``where`` names the file for error messages.
+    """
+    from importlib import resources
+
+    text_name = str(name_or_path)
+    if text_name in packaged:
+        ref = resources.files("skyeye_core").joinpath("profiles", f"{prefix}{text_name}.yaml")
+        where, text = f"profiles/{prefix}{text_name}.yaml", ref.read_text()
+    else:
+        path = Path(name_or_path)
+        if not path.is_file():
+            raise ConfigError(f"{kind} {text_name!r}: neither a packaged {kind} {list(packaged)} nor a file")
+        where, text = str(path), path.read_text()
+    try:
+        data = yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        raise ConfigError(f"{where}: not valid YAML ({exc})") from None
+    return where, data or {}

@@ -7,12 +7,10 @@ Unknown keys are an error (naming the file and key).
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from importlib import resources
 from pathlib import Path
 
-import yaml
 
-from ..config import ConfigError, config_from_dict, config_to_dict
+from ..config import config_from_dict, config_to_dict, read_profile_yaml
 from ..model.config import EncoderConfig
 
 __all__ = [
@@ -171,17 +169,5 @@ def depth_config_to_dict(cfg: DepthConfig) -> dict:
 
 def load_depth_profile(name_or_path: str | Path) -> DepthConfig:
     """A packaged depth profile by name (``lite``, ``paper``) or a YAML file."""
-    text_name = str(name_or_path)
-    if text_name in DEPTH_PROFILE_NAMES:
-        ref = resources.files("skyeye_core").joinpath("profiles", f"depth_{text_name}.yaml")
-        where, text = f"profiles/depth_{text_name}.yaml", ref.read_text()
-    else:
-        path = Path(name_or_path)
-        if not path.is_file():
-            raise ConfigError(f"depth profile {text_name!r}: neither a packaged profile {list(DEPTH_PROFILE_NAMES)} nor a file")
-        where, text = str(path), path.read_text()
-    try:
-        data = yaml.safe_load(text) or {}
-    except yaml.YAMLError as exc:
-        raise ConfigError(f"{where}: not valid YAML ({exc})") from None
+    where, data = read_profile_yaml(name_or_path, DEPTH_PROFILE_NAMES, prefix="depth_", kind="depth profile")
     return depth_config_from_dict(data, where)

@@ -9,7 +9,6 @@ delta<1.25 to the curve at every checkpoint.
 
 from __future__ import annotations
 
-import json
 import math
 import sys
 import time

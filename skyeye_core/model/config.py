@@ -12,12 +12,10 @@ profile states which behaviour it runs (docs/model.md lists them).
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from importlib import resources
 from pathlib import Path
 
-import yaml
 
-from ..config import ConfigError, config_from_dict, config_to_dict
+from ..config import ConfigError, config_from_dict, config_to_dict, read_profile_yaml
 from ..geometry.camera import make_K
 from ..geometry.grid import LITE_GRID, PAPER_GRID, GridSpec
 
@@ -240,20 +238,8 @@ def profile_to_dict(cfg: ModelConfig) -> dict:
 
 def load_profile(name_or_path: str | Path) -> ModelConfig:
     """A packaged profile by name (``paper``, ``lite``) or a YAML file path."""
-    text_name = str(name_or_path)
-    if text_name in PROFILE_NAMES:
-        ref = resources.files("skyeye_core").joinpath("profiles", f"{text_name}.yaml")
-        where, text = f"profiles/{text_name}.yaml", ref.read_text()
-    else:
-        path = Path(name_or_path)
-        if not path.is_file():
-            raise ConfigError(f"profile {text_name!r}: neither a packaged profile {list(PROFILE_NAMES)} nor a file")
-        where, text = str(path), path.read_text()
-    try:
-        data = yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        raise ConfigError(f"{where}: not valid YAML ({exc})") from None
-    return profile_from_dict(data or {}, where)
+    where, data = read_profile_yaml(name_or_path, PROFILE_NAMES)
+    return profile_from_dict(data, where)
 
 
 def default_intrinsics(image_wh: tuple[int, int]):

@@ -101,7 +101,6 @@ def _hash01(*keys: np.ndarray) -> np.ndarray:
 
 def _facade(lx, ly, u, v, span, top, half, colour, param, fp, tex, oid, sh) -> np.ndarray:
     """Plaster walls with framed windows (per-window glass tone, some curtains), shop fronts, cornice, roof."""
-    n = u.shape[0]
     height = (2 * half[:, 2]).astype(_F32)
     spacing, floor_h = param[:, 0], param[:, 1]
     sp = span / np.maximum(np.round(span / spacing), 1.0)

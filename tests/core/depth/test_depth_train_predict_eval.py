@@ -4,7 +4,6 @@ import json
 
 import numpy as np
 import pytest
-import torch
 
 from depth_scene import write_corridor_extract
 from skyeye_core.config import config_to_dict
