@@ -9,7 +9,8 @@ Pipeline, every data step through the ``skyeye`` CLI:
    depth source in ``--depth`` (``gt``, ``pred``; ``pred`` is skipped, and said so, when ``depth_pred/`` is missing);
    IoU per class / mIoU / coverage from each ``report.json``.
    Rows: full method; Table 3: no accumulation, IPM instead of depth, no clustering and no box, clustering without
-   box; and ours vs the paper: the paper's label-only dynamic filter (no free-space check).
+   box; and ours vs the paper: the paper's label-only dynamic filter (no free-space check); with predicted depth
+   also the noisy-depth recipe (max depth 20 m, flat classes on the fitted ground plane, 2 votes, 1 closing).
 3. Speed (in-process, one core): per-window time at the paper grid (window t0-5..t0+30) cold (every frame lifted)
    and amortised (consecutive windows share lifted frames), and the same at the lite grid on the 2x-downsampled
    frames (the lite profile's 704x188 input); throughput of ``skyeye pseudolabel --workers 2``.
@@ -45,6 +46,10 @@ ROWS = {
     "no_clustering_no_box": {"dynamic_mode": "points"},
     "clustering_no_box": {"dynamic_mode": "cluster"},
     "paper_dynamic_filter": {"free_space_check": False},
+}
+# a recipe for noisy predicted depth (docs/pseudolabels.md): scored with --depth pred only
+PRED_ROWS = {
+    "noisy_depth_recipe": {"max_depth_m": 20.0, "flat_depth": "ground_plane", "min_votes": 2, "closing_iterations": 1},
 }
 TABLE3_PAPER_MIOU = {"full": 30.49, "no_accumulation": 23.26, "ipm_instead_of_depth": 25.57,
                      "no_clustering_no_box": 29.79, "clustering_no_box": 28.40}
@@ -84,7 +89,8 @@ def quality(args, ex: Path, cache: Path) -> dict:
             print("skipping --depth pred:", out[depth]["skipped"], flush=True)
             continue
         out[depth] = {}
-        for name, over in ROWS.items():
+        rows = dict(ROWS, **PRED_ROWS) if depth == "pred" else ROWS
+        for name, over in rows.items():
             if args.rows and name not in args.rows.split(","):
                 continue
             cfgp = cache / f"row_{name}.yaml"
@@ -194,6 +200,7 @@ def main() -> int:
     ap.add_argument("--vis-every", type=int, default=50)
     ap.add_argument("--timing-windows", type=int, default=12)
     ap.add_argument("--skip-speed", action="store_true")
+    ap.add_argument("--skip-quality", action="store_true", help="only the speed/memory part")
     ap.add_argument("--cache-dir", default=str(Path(tempfile.gettempdir()) / "skyeye_bench_pseudolabels"))
     ap.add_argument("--out", default=str(RESULTS))
     args = ap.parse_args()
@@ -209,7 +216,7 @@ def main() -> int:
         "held_out_seeds": None if args.extract else args.seeds,
         "frames_per_drive": None if args.extract else args.frames,
         "image_size": args.size if not args.extract else None,
-        "quality": quality(args, ex, cache),
+        "quality": {} if args.skip_quality else quality(args, ex, cache),
         "paper_table3_miou": TABLE3_PAPER_MIOU,
     }
     if not args.skip_speed:

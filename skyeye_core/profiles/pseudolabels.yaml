@@ -15,7 +15,13 @@ max_depth_m: 40.0         # per-source maximum z-depth
 pixel_stride: 1           # lift every n-th pixel in u and v
 voxel_m: null             # per-frame voxel downsampling in x, z; null = the grid's BEV cell edge
 voxel_y_m: null           # ... in y (down); null = 3 x voxel_m
+static_column_votes: true # static classes: one point per (x, z) column and class per frame (a facade is one vote)
 ipm_camera_height_m: null # null = z of T_base_cam (base_link on the ground)
+
+# flat classes (road, sidewalk, terrain): depth = as given; ground_plane = the ray's hit on the frame's
+# ground plane fitted to those points (robust to depth noise; not in the paper)
+flat_depth: depth
+ground_plane_range_m: 20.0  # the plane is fitted to flat points within this range
 
 # ground/height filter for road, sidewalk, terrain
 ground_filter: true

@@ -13,6 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..classes import BEV_STATIC
 from ..geometry import inv_T, make_T
 from .lift import ground_filter_mask, lift_labels
 
@@ -85,14 +86,37 @@ def frame_cloud(
     ground_tolerance_m: float = 0.5,
     ground_tile_m: float = 2.0,
     ground_bin_m: float = 0.1,
+    flat_depth: str = "depth",
+    ground_plane_range_m: float = 20.0,
+    static_column_m: float | None = None,
 ) -> FrameCloud:
-    """Lift, ground-filter and voxel-downsample one frame (see :func:`lift_labels`, :func:`ground_filter_mask`)."""
+    """Lift, ground-filter and voxel-downsample one frame (see :func:`lift_labels`, :func:`ground_filter_mask`).
+
+    ``flat_depth="ground_plane"`` first moves flat-class pixels onto the frame's fitted ground plane
+    (:func:`skyeye_core.pseudolabels.ground_plane.depth_on_ground_plane`). ``static_column_m``: vertical voxel edge
+    for the static classes (e.g. 100 m: one point per BEV column and class); None = ``voxel_m`` for all.
+    """
+    if flat_depth == "ground_plane":
+        from .ground_plane import depth_on_ground_plane
+
+        depth_m = depth_on_ground_plane(fv_labels, depth_m, K, range_m=ground_plane_range_m, min_depth_m=min_depth_m,
+                                        max_depth_m=max_depth_m)
+    elif flat_depth != "depth":
+        raise ValueError(f"flat_depth must be 'depth' or 'ground_plane', got {flat_depth!r}")
     pts, ids = lift_labels(
         fv_labels, depth_m, K, min_depth_m=min_depth_m, max_depth_m=max_depth_m, pixel_stride=pixel_stride
     )
     if ground_filter and len(pts):
         keep = ground_filter_mask(pts, ids, tolerance_m=ground_tolerance_m, tile_m=ground_tile_m, bin_m=ground_bin_m)
         pts, ids = pts[keep], ids[keep]
+    if static_column_m is not None and len(pts):
+        # static classes vote in the BEV only: one point per (x, z) column and class, so a tall facade (or its
+        # depth-noise smear) does not outvote the ground it stands on
+        st = np.isin(ids, np.asarray(BEV_STATIC, dtype=ids.dtype))
+        v = np.broadcast_to(np.asarray(voxel_m, dtype=np.float64), (3,)).copy()
+        ps, is_, cs = voxel_downsample(pts[st], ids[st], (v[0], static_column_m, v[2]))
+        pd, id_, cd = voxel_downsample(pts[~st], ids[~st], voxel_m)
+        return FrameCloud(np.concatenate([ps, pd]), np.concatenate([is_, id_]), np.concatenate([cs, cd]))
     p, i, c = voxel_downsample(pts, ids, voxel_m)
     return FrameCloud(p, i, c)
 

@@ -27,6 +27,7 @@ STATIC_NAMES: tuple[str, ...] = tuple(BEV_CLASSES[i] for i in BEV_STATIC)
 DYNAMIC_NAMES: tuple[str, ...] = tuple(BEV_CLASSES[i] for i in BEV_DYNAMIC)
 LIFT_MODES = ("depth", "ipm")
 DYNAMIC_MODES = ("box", "cluster", "points")
+FLAT_DEPTH_MODES = ("depth", "ground_plane")
 
 
 def _range_ok(r: tuple[float, float]) -> bool:
@@ -96,8 +97,12 @@ class PseudolabelConfig:
     pixel_stride: int = 1
     voxel_m: float | None = None  # per-frame voxel downsampling in x, z; None = the grid's BEV cell edge
     voxel_y_m: float | None = None  # ... in y (down); None = 3 x that
+    static_column_votes: bool = True  # static classes: one point per (x, z) column and class per frame
     ipm_camera_height_m: float | None = None  # None = height of the camera above base_link (z of T_base_cam)
-    # ground / height filter for flat classes (road, sidewalk, terrain)
+    # flat classes (road, sidewalk, terrain): depth as given, or the ray's hit on the frame's fitted ground plane
+    flat_depth: str = "depth"
+    ground_plane_range_m: float = 20.0
+    # ground / height filter for flat classes
     ground_filter: bool = True
     ground_tolerance_m: float = 0.5
     ground_tile_m: float = 2.0
@@ -138,6 +143,8 @@ class PseudolabelConfig:
             bad(f"window_past/window_future must be >= 0, got {self.window_past}/{self.window_future}")
         if len(self.dynamic_window) != 2 or min(self.dynamic_window) < 0:
             bad(f"dynamic_window must be (past, future) with both >= 0, got {self.dynamic_window}")
+        if self.flat_depth not in FLAT_DEPTH_MODES:
+            bad(f"flat_depth must be one of {FLAT_DEPTH_MODES}, got {self.flat_depth!r}")
         if self.lift not in LIFT_MODES:
             bad(f"lift must be one of {LIFT_MODES}, got {self.lift!r}")
         if self.dynamic_mode not in DYNAMIC_MODES:
@@ -152,7 +159,8 @@ class PseudolabelConfig:
                 bad(f"{name} must be > 0 (or null), got {v}")
         if not (self.free_space_margin_m >= 0 and self.free_space_margin_rel >= 0):
             bad("free_space_margin_m and free_space_margin_rel must be >= 0")
-        for name in ("ground_tolerance_m", "ground_tile_m", "ground_bin_m", "cluster_voxel_m", "ransac_inlier_m"):
+        for name in ("ground_tolerance_m", "ground_tile_m", "ground_bin_m", "cluster_voxel_m", "ransac_inlier_m",
+                     "ground_plane_range_m"):
             v = getattr(self, name)
             if not (v > 0 and math.isfinite(v)):
                 bad(f"{name} must be > 0, got {v}")

@@ -56,6 +56,9 @@ def lift_frame(fv_labels: np.ndarray, depth_m: np.ndarray, K: np.ndarray, grid: 
         ground_tolerance_m=cfg.ground_tolerance_m,
         ground_tile_m=cfg.ground_tile_m,
         ground_bin_m=cfg.ground_bin_m,
+        flat_depth=cfg.flat_depth,
+        ground_plane_range_m=cfg.ground_plane_range_m,
+        static_column_m=1000.0 if cfg.static_column_votes else None,
     )
 
 

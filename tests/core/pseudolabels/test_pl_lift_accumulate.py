@@ -108,3 +108,27 @@ def test_levelled_grid_of_a_pitched_camera_puts_the_ground_at_camera_height():
     ground_odom = np.array([[4.0 + 10 * np.cos(np.pi / 6), 2.0 + 10 * np.sin(np.pi / 6), 0.0]])  # 10 m ahead
     p_cam = transform_points(np.linalg.inv(T_odom_cam), ground_odom)
     assert transform_points(T_grid_cam, p_cam)[0] == pytest.approx([0.0, 1.55, 10.0], abs=1e-9)
+
+
+def test_ground_plane_fit_and_flat_pixels_moved_onto_it():
+    from skyeye_core.pseudolabels.ground_plane import depth_on_ground_plane, fit_ground_plane
+
+    rng = np.random.default_rng(5)
+    x, z = rng.uniform(-5, 5, 2000), rng.uniform(2, 18, 2000)
+    y = 1.5 + 0.02 * z + rng.normal(0, 0.3, 2000)  # noisy ground 1.5 m below, rising slightly
+    y[:100] -= 3.0  # outliers (mislabelled points 3 m up)
+    a, b, c = fit_ground_plane(np.c_[x, y, z])
+    assert (a, b, c) == pytest.approx((0.0, 0.02, 1.5), abs=0.03)
+    assert fit_ground_plane(np.c_[x, y - 1.4, z]) is None  # camera 0.1 m above its "ground": implausible
+    # flat ground 1.5 m below the camera: pixel row 35 (10 px below cy, fy 100) meets it at 15 m
+    lab = np.full((50, 100), fv_id("road"), np.uint8)
+    lab[:26] = fv_id("sky")
+    lab[40, 10:20] = fv_id("car")
+    v = np.arange(50, dtype=np.float32)[:, None].repeat(100, 1)
+    true = np.where(v > 25, 100 * 1.5 / np.maximum(v - 25, 1e-3), 0).astype(np.float32)
+    noisy = true * rng.uniform(0.8, 1.2, true.shape).astype(np.float32)  # +-20 % depth noise
+    out = depth_on_ground_plane(lab, noisy, K, range_m=20.0)
+    assert out[35, 50] == pytest.approx(15.0, rel=0.05)
+    road = (lab == fv_id("road")) & (true < 20)
+    assert np.abs(out - true)[road].mean() < 0.3 * np.abs(noisy - true)[road].mean()  # far closer than the input
+    assert out[40, 15] == noisy[40, 15]  # a car pixel keeps its depth
