@@ -39,7 +39,6 @@ def render(T_oc: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     rays_c = np.stack([(u - K[0, 2]) / K[0, 0], (v - K[1, 2]) / K[1, 1], np.ones_like(u)], -1)
     d = rays_c @ T_oc[:3, :3].T  # odom direction per unit camera z
     o = T_oc[:3, 3]
-    inf = np.full((h, w), np.inf)
     with np.errstate(divide="ignore", invalid="ignore"):
         t_g = np.where(d[..., 2] < -1e-9, -o[2] / d[..., 2], np.inf)
         t_walls = []

@@ -1,7 +1,6 @@
 """Dynamic consistency filter and static densification: known-answer tests."""
 
 import numpy as np
-import pytest
 
 from skyeye_core.classes import BEV_STATIC, IGNORE_ID, bev_id, fv_id
 from skyeye_core.geometry import PAPER_GRID, make_K, make_T

@@ -1,7 +1,8 @@
 """Pseudolabels on a short synthetic drive with GT depth: quality against the exact BEV ground truth.
 
-Thresholds were set from measurement (docs/pseudolabels.md, "Measured") with a margin for changes in the sim;
-chance level for a class is about its area share (road ~0.3, sidewalk ~0.15, building ~0.2 of the labelled cells).
+Thresholds were set from measurement with a margin for changes in the sim (measured 2026-12-12: road 96.5,
+sidewalk 99.1, building 73.0, car 76.2 IoU, coverage 0.32); chance level for a class is about its share of the
+labelled cells (road ~0.3, sidewalk ~0.3, building ~0.2).
 """
 
 import cv2
