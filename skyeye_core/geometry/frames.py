@@ -9,9 +9,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from .se3 import inv_T
+from .se3 import inv_T, make_T
 
-__all__ = ["R_BASE_CAM_OPTICAL", "T_cam_from_base_pose", "relative_T_cami_cam0"]
+__all__ = ["R_BASE_CAM_OPTICAL", "T_cam_from_base_pose", "relative_T_cami_cam0", "levelled_T_odom_cam"]
 
 # Rotation of an optical frame mounted looking along base +x with no pitch/roll:
 # optical z = base x, optical x = base -y, optical y = base -z (columns = optical axes in base).
@@ -26,3 +26,20 @@ def T_cam_from_base_pose(T_odom_base: np.ndarray, T_base_cam: np.ndarray) -> np.
 def relative_T_cami_cam0(T_odom_cam0: np.ndarray, T_odom_cami: np.ndarray) -> np.ndarray:
     """``T_cami_cam0 = inv(T_odom_cami) @ T_odom_cam0``: carries frame-0 camera points into frame i."""
     return inv_T(T_odom_cami) @ np.asarray(T_odom_cam0, dtype=np.float64)
+
+
+def levelled_T_odom_cam(T_odom_cam: np.ndarray) -> np.ndarray:
+    """Pose (4, 4) of the levelled camera frame in odom: the camera's origin and heading, optical axes,
+    y = gravity (odom -z), z = the viewing direction projected on the ground, x = right.
+
+    This is the grid frame of a pitched or rolled camera: the BEV ground truth and the pseudolabels
+    are laid out in it. A camera looking straight down uses the image's up direction as forward.
+    """
+    T = np.asarray(T_odom_cam, dtype=np.float64)
+    R = T[:3, :3]
+    f = np.array([R[0, 2], R[1, 2], 0.0])
+    if np.linalg.norm(f) < 1e-6:
+        f = np.array([-R[0, 1], -R[1, 1], 0.0])
+    f /= np.linalg.norm(f)
+    down = np.array([0.0, 0.0, -1.0])
+    return make_T(np.stack([np.cross(down, f), down, f], axis=1), T[:3, 3])

@@ -14,7 +14,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..classes import BEV_STATIC
-from ..geometry import inv_T, make_T
+from ..geometry import inv_T
+from ..geometry.frames import levelled_T_odom_cam
 from .lift import ground_filter_mask, lift_labels
 
 __all__ = ["FrameCloud", "voxel_downsample", "frame_cloud", "accumulate", "T_cam0_cami", "levelled_T_grid_cam"]
@@ -127,17 +128,8 @@ def T_cam0_cami(T_odom_cam0: np.ndarray, T_odom_cami: np.ndarray) -> np.ndarray:
 
 
 def levelled_T_grid_cam(T_odom_cam: np.ndarray) -> np.ndarray:
-    """(4, 4) camera -> levelled grid frame: same origin, z = the viewing direction projected on the ground,
-    y = gravity (odom -z), x = right; the BEV ground truth's frame for a pitched or rolled camera."""
-    T = np.asarray(T_odom_cam, dtype=np.float64)
-    R = T[:3, :3]
-    f = np.array([R[0, 2], R[1, 2], 0.0])
-    if np.linalg.norm(f) < 1e-6:  # looking straight down: the image's up direction is forward
-        f = np.array([-R[0, 1], -R[1, 1], 0.0])
-    f /= np.linalg.norm(f)
-    down = np.array([0.0, 0.0, -1.0])
-    T_odom_grid = make_T(np.stack([np.cross(down, f), down, f], axis=1), T[:3, 3])
-    return inv_T(T_odom_grid) @ T
+    """(4, 4) camera -> levelled grid frame (see :func:`skyeye_core.geometry.frames.levelled_T_odom_cam`)."""
+    return inv_T(levelled_T_odom_cam(T_odom_cam)) @ np.asarray(T_odom_cam, dtype=np.float64)
 
 
 def accumulate(clouds: list[FrameCloud], T_cam0_list: list[np.ndarray]) -> FrameCloud:

@@ -16,25 +16,14 @@ import cv2
 import numpy as np
 
 from ..classes import FV_TO_BEV, IGNORE_ID
-from ..geometry import GridSpec, bev_fov_mask, make_T
+from ..geometry import GridSpec, bev_fov_mask
+from ..geometry.frames import levelled_T_odom_cam
 from .ground import MATERIAL_FV, GroundRaster
 from .objects import Footprints
 
 __all__ = ["levelled_T_odom_cam", "bev_ground_truth"]
 
 _GROUND_BEV_LUT = FV_TO_BEV[MATERIAL_FV]  # raster byte -> BEV class
-
-
-def levelled_T_odom_cam(T_odom_cam: np.ndarray) -> np.ndarray:
-    """Pose (4, 4) of the levelled camera frame: same origin and heading, optical axes, y = gravity."""
-    R = np.asarray(T_odom_cam, dtype=np.float64)[:3, :3]
-    f = np.array([R[0, 2], R[1, 2], 0.0])
-    if np.linalg.norm(f) < 1e-6:  # looking straight down: use the image's up direction
-        f = np.array([-R[0, 1], -R[1, 1], 0.0])
-    f /= np.linalg.norm(f)
-    down = np.array([0.0, 0.0, -1.0])
-    right = np.cross(down, f)
-    return make_T(np.stack([right, down, f], axis=1), np.asarray(T_odom_cam)[:3, 3])
 
 
 @lru_cache(maxsize=8)

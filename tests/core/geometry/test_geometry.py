@@ -188,3 +188,22 @@ def test_fov_mask_known_cells():
     # a cell at 45 deg left (x = -z) at 20 m is visible (half FOV ~51 deg)
     iz, ix, _ = PAPER_GRID.bev_cell_of(np.array([-19.0]), np.array([20.0]))
     assert m[iz[0], ix[0]]
+
+
+def test_levelled_frame_of_a_pitched_camera():
+    from skyeye_core.geometry import levelled_T_odom_cam
+
+    # camera 1.55 m up looking along odom +x, pitched 10 deg down (rotation about the optical x axis)
+    a = np.deg2rad(-10.0)  # about optical x: a negative angle turns the optical axis down (towards +y)
+    R_pitch = np.array([[1, 0, 0], [0, np.cos(a), -np.sin(a)], [0, np.sin(a), np.cos(a)]])
+    R_odom_cam = R_BASE_CAM_OPTICAL @ R_pitch
+    assert R_odom_cam[2, 2] < 0  # the optical axis points down a little
+    T_odom_cam = make_T(R_odom_cam, [3.0, 4.0, 1.55])
+    L = levelled_T_odom_cam(T_odom_cam)
+    assert np.allclose(L[:3, 2], [1, 0, 0])  # z: forward on the ground
+    assert np.allclose(L[:3, 1], [0, 0, -1])  # y: gravity
+    assert np.allclose(L[:3, 0], [0, -1, 0])  # x: the vehicle's right
+    assert np.allclose(L[:3, 3], [3.0, 4.0, 1.55])
+    # a ground point 10 m ahead is 1.55 m below (y) and 10 m ahead (z) in the levelled frame
+    p = transform_points(inv_T(L), [[13.0, 4.0, 0.0]])[0]
+    assert np.allclose(p, [0.0, 1.55, 10.0])
