@@ -2,20 +2,10 @@
 
 from __future__ import annotations
 
+from ._args import size_wh
+
 NAME = "extract"
 HELP = "extract frames, odometry poses, FV labels and training windows from bags into an extract directory"
-
-
-def _size(text: str) -> tuple[int, int]:
-    import argparse
-
-    try:
-        w, h = (int(v) for v in text.lower().split("x"))
-        if w > 0 and h > 0:
-            return w, h
-    except ValueError:
-        pass
-    raise argparse.ArgumentTypeError(f"expected WxH (e.g. 704x192), got {text!r}")
 
 
 def _ints(text: str) -> tuple[int, ...]:
@@ -32,7 +22,7 @@ def add_arguments(p) -> None:
                    "(with --merge: shard directories; default: every OUT.shard-I-of-N)")
     p.add_argument("--out", required=True, metavar="DIR", help="extract directory to write")
     p.add_argument("--topics", metavar="YAML", help="topic map (default msg_configs/topics_default.yaml)")
-    p.add_argument("--size", type=_size, metavar="WxH", help="output image size (default: as recorded)")
+    p.add_argument("--size", type=size_wh, metavar="WxH", help="output image size (default: as recorded)")
     p.add_argument("--every", type=int, default=1, metavar="N", help="keep every N-th frame of each scene")
     p.add_argument("--shard", metavar="i/n", help="write only shard i of n (0-based); merge with --merge")
     p.add_argument("--workers", type=int, default=1, metavar="K", help="threads decoding/encoding frames")

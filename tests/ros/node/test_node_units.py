@@ -250,4 +250,9 @@ def test_stats_rates_percentiles_and_level():
 # ---- launch file ---------------------------------------------------------------------------------
 def test_launch_file_byte_compiles(repo_root, tmp_path):
     # launch/launch_ros are apt-only: the file can only be compiled here, not run.
-    py_compile.compile(str(repo_root / "launch" / "skyeye_bev.launch.py"), cfile=str(tmp_path / "l.pyc"), doraise=True)
+    path = repo_root / "launch" / "skyeye_bev.launch.py"
+    py_compile.compile(str(path), cfile=str(tmp_path / "l.pyc"), doraise=True)
+    assert (tmp_path / "l.pyc").stat().st_size > 0
+    text = path.read_text()
+    # it starts the console script of setup.py with the shipped parameter file
+    assert "skyeye_bev_node" in text and "skyeye_bev.yaml" in text and "generate_launch_description" in text
