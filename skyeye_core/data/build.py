@@ -12,10 +12,10 @@ from typing import Iterable
 
 import numpy as np
 
-from ..classes import BEV_CLASSES, FV_CLASSES, IGNORE_ID
 from ..geometry import PAPER_GRID, GridSpec
-from .extract import SCHEMA_VERSION, FrameRecord
-from .windows import WindowConfig, build_windows, implicit_windows
+from .extract import FrameRecord
+from .manifest import build_manifest
+from .windows import WindowConfig, build_windows
 from .writer import ExtractWriter
 
 __all__ = ["ArrayFrame", "write_extract"]
@@ -65,27 +65,11 @@ def write_extract(out: str | Path, K: np.ndarray, T_base_cam: np.ndarray, frames
     if not records:
         raise ValueError("write_extract: no frames")
     ws = build_windows(np.array([r.scene for r in records]), np.array([r.labelled for r in records]), windows)
-    manifest = {
-        "schema_version": SCHEMA_VERSION,
-        "kind": "skyeye_extract",
-        "source": {"bags": [], "arrays": source},
-        "image_wh": list(wh),
-        "source_image_wh": list(wh),
-        "K": np.asarray(K, np.float64).tolist(),
-        "per_frame_K": False,
-        "T_base_cam": np.asarray(T_base_cam, np.float64).tolist(),
-        "classes": {"fv": list(FV_CLASSES), "bev": list(BEV_CLASSES), "ignore_id": IGNORE_ID},
-        "grid_name": "paper" if grid == PAPER_GRID else "custom",
-        "grid": grid.to_dict(),
-        "num_frames": len(records),
-        "num_labelled": sum(r.labelled for r in records),
-        "num_scenes": len({r.scene for r in records}),
-        "num_windows": len(ws),
-        "num_implicit_windows": len(implicit_windows(ws)),
-        "num_depth_gt": sum(r.has["depth_gt"] for r in records),
-        "num_bev_gt": sum(r.has["bev_gt"] for r in records),
-        "summary": {"counts": [], "notes": []},
-    }
+    manifest = build_manifest(
+        source={"bags": [], "arrays": source}, image_wh=wh, source_image_wh=wh, K=K, per_frame_K=False,
+        T_base_cam=T_base_cam, grid_name="paper" if grid == PAPER_GRID else "custom", grid=grid,
+        records=records, windows=ws, summary={"counts": [], "notes": []},
+    )
     return writer.finish(manifest, records, ws, windows)
 
 

@@ -15,21 +15,20 @@ from pathlib import Path
 
 import numpy as np
 
-from skyeye_core.classes import BEV_CLASSES, FV_CLASSES, IGNORE_ID
 from skyeye_core.config import config_to_dict
 from skyeye_core.data import (
-    SCHEMA_VERSION,
     ExtractConfig,
     ExtractWriter,
     FrameRecord,
     Summary,
     build_windows,
-    implicit_windows,
     merge_shards,
     plan_extract,
     shard_dir,
     shard_range,
 )
+from skyeye_core.data.extract import SCHEMA_VERSION
+from skyeye_core.data.manifest import build_manifest
 from skyeye_core.errors import InputError
 from skyeye_core.geometry import resize_intrinsics
 
@@ -185,29 +184,13 @@ def extract(bags: list[str | Path], out: str | Path, topics: str | Path | None =
         for f in planned
     ]
     windows = build_windows(np.array([r.scene for r in records]), np.array([r.labelled for r in records]), config.windows)
-    manifest = {
-        "schema_version": SCHEMA_VERSION,
-        "kind": "skyeye_extract",
-        "source": {"bags": [str(b) for b in bags], "topic_map": fingerprint["topic_map"],
-                   "image_topics": [s.roles.image for s in scans], "intrinsics_from": intrinsics_from},
-        "image_wh": list(out_wh),
-        "source_image_wh": list(planned[0].src_wh),
-        "K": Ks[0].tolist(),
-        "per_frame_K": per_frame_K,
-        "T_base_cam": T0.tolist(),
-        "classes": {"fv": list(FV_CLASSES), "bev": list(BEV_CLASSES), "ignore_id": IGNORE_ID},
-        "grid_name": grid_name,
-        "grid": grid_spec.to_dict(),
-        "options": fingerprint["options"],
-        "num_frames": n,
-        "num_labelled": sum(r.labelled for r in records),
-        "num_scenes": len({r.scene for r in records}),
-        "num_windows": len(windows),
-        "num_implicit_windows": len(implicit_windows(windows)),
-        "num_depth_gt": sum(r.has["depth_gt"] for r in records),
-        "num_bev_gt": sum(r.has["bev_gt"] for r in records),
-        "summary": summary.to_json(),
-    }
+    manifest = build_manifest(
+        source={"bags": [str(b) for b in bags], "topic_map": fingerprint["topic_map"],
+                "image_topics": [s.roles.image for s in scans], "intrinsics_from": intrinsics_from},
+        image_wh=out_wh, source_image_wh=planned[0].src_wh, K=Ks[0], per_frame_K=per_frame_K, T_base_cam=T0,
+        grid_name=grid_name, grid=grid_spec, records=records, windows=windows, summary=summary.to_json(),
+        options=fingerprint["options"],
+    )
     if shard:
         manifest["shard"] = {"index": shard[0], "count": shard[1], "frames": [owned.start, owned.stop]}
     frame_K = {i: K for i, K in enumerate(Ks)} if per_frame_K else None
