@@ -23,23 +23,14 @@ import datetime
 import json
 import os
 import platform
-import subprocess
 import sys
 import tempfile
-import time
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(REPO / "benchmarks"))
+from _common import skyeye  # noqa: E402
 RESULTS = REPO / "benchmarks" / "results" / "depth.json"
-
-
-def skyeye(*args: str) -> float:
-    """Run ``skyeye ARGS`` (this interpreter); returns the wall time in seconds."""
-    cmd = [sys.executable, "-m", "skyeye_ros.cli", *args]
-    print("$ skyeye " + " ".join(args), flush=True)
-    t = time.perf_counter()
-    subprocess.run(cmd, check=True, cwd=REPO)
-    return time.perf_counter() - t
 
 
 def main() -> int:

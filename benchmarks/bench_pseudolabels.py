@@ -29,13 +29,14 @@ import json
 import os
 import platform
 import resource
-import subprocess
 import sys
 import tempfile
 import time
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(REPO / "benchmarks"))
+from _common import skyeye  # noqa: E402
 RESULTS = REPO / "benchmarks" / "results" / "pseudolabels.json"
 sys.path.insert(0, str(REPO))
 
@@ -53,15 +54,6 @@ PRED_ROWS = {
 }
 TABLE3_PAPER_MIOU = {"full": 30.49, "no_accumulation": 23.26, "ipm_instead_of_depth": 25.57,
                      "no_clustering_no_box": 29.79, "clustering_no_box": 28.40}
-
-
-def skyeye(*args: str) -> float:
-    """Run ``skyeye ARGS`` with this interpreter; returns the wall time in seconds."""
-    cmd = [sys.executable, "-m", "skyeye_ros.cli", *args]
-    print("$ skyeye " + " ".join(args), flush=True)
-    t = time.perf_counter()
-    subprocess.run(cmd, check=True, cwd=REPO)
-    return time.perf_counter() - t
 
 
 def make_extract(args, cache: Path) -> Path:
