@@ -11,11 +11,12 @@ STAMP := $(VENV)/.installed-stamp
 export ROS_AUTOMATIC_DISCOVERY_RANGE := LOCALHOST
 export PYTHONDONTWRITEBYTECODE := 1
 
-.PHONY: venv test demo bench clean help
+.PHONY: venv lint test demo bench clean help
 
 help:
 	@echo "make demo   - create .venv, install, run the demo on the sample drive"
-	@echo "make test   - create .venv if needed, run the test suite"
+	@echo "make lint   - ruff check (lint + import order, ruff.toml)"
+	@echo "make test   - create .venv if needed, ruff check, then the test suite"
 	@echo "make bench  - run the benchmarks (slow; writes benchmarks/results/*.json)"
 
 $(STAMP): setup.py package.xml
@@ -26,7 +27,10 @@ $(STAMP): setup.py package.xml
 
 venv: $(STAMP)
 
-test: $(STAMP)
+lint: $(STAMP)
+	$(VENV)/bin/ruff check .
+
+test: $(STAMP) lint
 	@set +e; $(PY) -m pytest -q -ra tests; rc=$$?; \
 	if [ $$rc -eq 5 ]; then echo "make test: pytest collected no tests: treating as a failure"; exit 1; fi; \
 	exit $$rc

@@ -12,7 +12,7 @@ setup(
     description="SkyEye BEV semantic mapping from a monocular camera, for ROS 2 Jazzy",
     python_requires=">=3.10",
     packages=find_packages(include=["skyeye_core", "skyeye_core.*", "skyeye_ros", "skyeye_ros.*"]),
-    package_data={"skyeye_core": ["profiles/*.yaml"]},
+    package_data={"skyeye_core": ["profiles/*.yaml", "py.typed"], "skyeye_ros": ["py.typed"]},
     data_files=[
         ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
         (f"share/{PACKAGE}", ["package.xml"]),
@@ -35,7 +35,7 @@ setup(
     ],
     extras_require={
         "ros": ["ros-jazzy-rclpy", "ros-rclpy==7.1.6", "ros-jazzy-common-interfaces", "ros-jazzy-rmw-fastrtps-cpp"],
-        "test": ["pytest"],
+        "test": ["pytest", "ruff"],
     },
     zip_safe=True,
     entry_points={
