@@ -12,4 +12,33 @@ from .sync import PoseTrack, build_pose_track, clean_stamps, match_stamps, pose_
 from .windows import Window, WindowConfig, build_windows, implicit_windows
 from .writer import ExtractWriter
 
-__all__ = [n for n, v in dict(globals()).items() if not n.startswith("_") and not isinstance(v, type(__import__("sys")))]
+__all__ = [
+    "ArrayFrame",
+    "write_extract",
+    "KINDS",
+    "SCHEMA_VERSION",
+    "Extract",
+    "FrameRecord",
+    "frame_filename",
+    "find_shards",
+    "merge_shards",
+    "parse_shard",
+    "shard_dir",
+    "shard_range",
+    "BagIndex",
+    "ExtractConfig",
+    "PlannedFrame",
+    "Summary",
+    "plan_extract",
+    "split_scenes",
+    "PoseTrack",
+    "build_pose_track",
+    "clean_stamps",
+    "match_stamps",
+    "pose_from_xyz_quat",
+    "Window",
+    "WindowConfig",
+    "build_windows",
+    "implicit_windows",
+    "ExtractWriter",
+]

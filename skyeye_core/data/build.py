@@ -6,9 +6,9 @@
 
 from __future__ import annotations
 
+from collections.abc import Iterable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Iterable
 
 import numpy as np
 
@@ -41,9 +41,13 @@ class ArrayFrame:
 
 
 def write_extract(out: str | Path, K: np.ndarray, T_base_cam: np.ndarray, frames: Iterable[ArrayFrame],
-                  grid: GridSpec = PAPER_GRID, windows: WindowConfig = WindowConfig(), overwrite: bool = False,
+                  grid: GridSpec = PAPER_GRID, windows: WindowConfig | None = None, overwrite: bool = False,
                   source: str = "arrays") -> Path:
-    """Write ``frames`` (temporal order) as an extract at ``out``; returns ``out``."""
+    """Write ``frames`` (temporal order) as an extract at ``out``; returns ``out``.
+
+    ``windows`` defaults to ``WindowConfig()``.
+    """
+    windows = WindowConfig() if windows is None else windows
     out = Path(out)
     writer = ExtractWriter(out, {"source": source, "nonce": str(out)}, overwrite=overwrite)
     records: list[FrameRecord] = []

@@ -28,7 +28,7 @@ import numpy as np
 from ..errors import InputError
 from ..geometry import GridSpec, picture_to_tensor
 from .files import read_depth_npy, read_depth_png, read_label_png, read_rgb_png
-from .windows import Window, WindowConfig, implicit_windows, windows_from_json
+from .windows import Window, implicit_windows, windows_from_json
 
 __all__ = [
     "SCHEMA_VERSION",

@@ -214,7 +214,7 @@ def plan_extract(bags: list[BagIndex], cfg: ExtractConfig) -> tuple[list[Planned
             continue
         Ks = _intrinsics_for(bag, stamps, cfg.allow_intrinsics_change, summary)
 
-        def matched(ref: np.ndarray, tol: int, what: str) -> np.ndarray:
+        def matched(ref: np.ndarray, tol: int, what: str, bag: BagIndex = bag, stamps: np.ndarray = stamps) -> np.ndarray:
             ref_keep, r = clean_stamps(ref)
             summary.add(bag.name, f"{what} messages with a duplicate stamp (dropped)", r.duplicates)
             uref = np.asarray(ref, dtype=np.int64)[ref_keep]

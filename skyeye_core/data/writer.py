@@ -19,7 +19,7 @@ import numpy as np
 
 from ..errors import InputError
 from ..geometry import tensor_to_picture
-from .extract import KINDS, frame_filename, frame_to_json, FrameRecord
+from .extract import KINDS, FrameRecord, frame_filename, frame_to_json
 from .files import atomic_write_bytes, atomic_write_json, write_depth_png, write_label_png, write_rgb_png
 from .windows import Window, WindowConfig, windows_to_json
 

@@ -59,7 +59,7 @@ class ModelMetadata:
         )
 
     @classmethod
-    def from_json(cls, text: str) -> "ModelMetadata":
+    def from_json(cls, text: str) -> ModelMetadata:
         """Parse; raises ValueError naming the missing/invalid field."""
         try:
             d = json.loads(text)

@@ -15,7 +15,18 @@ from .bev_views import (
 from .camera import check_K, make_K, project, resize_intrinsics, scale_intrinsics, unproject, unproject_depth_map
 from .frames import R_BASE_CAM_OPTICAL, T_cam_from_base_pose, levelled_T_odom_cam, relative_T_cami_cam0
 from .grid import LITE_GRID, PAPER_GRID, GridSpec, bev_fov_mask
-from .se3 import R_to_quat, R_to_rpy, interpolate_T, inv_T, is_rigid, make_T, quat_to_R, rpy_to_R, slerp, transform_points
+from .se3 import (
+    R_to_quat,
+    R_to_rpy,
+    interpolate_T,
+    inv_T,
+    is_rigid,
+    make_T,
+    quat_to_R,
+    rpy_to_R,
+    slerp,
+    transform_points,
+)
 
 __all__ = [
     "R_CAM_OCCGRID", "T_cam_occgrid", "occgrid_origin_quat_xyzw", "occupancy_to_tensor", "picture_to_tensor",

@@ -65,7 +65,7 @@ class GridSpec:
         z_range_m: tuple[float, float],
         voxel_m: float,
         bev_subdiv: int = 8,
-    ) -> "GridSpec":
+    ) -> GridSpec:
         """Grid covering the given ranges: x and z rounded to whole voxels, y rounded up."""
         nx = int(round((x_range_m[1] - x_range_m[0]) / voxel_m))
         nz = int(round((z_range_m[1] - z_range_m[0]) / voxel_m))
@@ -73,7 +73,7 @@ class GridSpec:
         return cls(float(x_range_m[0]), float(y_range_m[0]), float(z_range_m[0]), float(voxel_m), nx, ny, nz, bev_subdiv)
 
     @classmethod
-    def from_dict(cls, d: dict) -> "GridSpec":
+    def from_dict(cls, d: dict) -> GridSpec:
         """Inverse of :meth:`to_dict`; unknown keys are an error."""
         names = {f.name for f in fields(cls)}
         unknown = set(d) - names
@@ -92,7 +92,7 @@ class GridSpec:
         """Plain dict of the defining fields (JSON/YAML friendly)."""
         return asdict(self)
 
-    def coarsened(self, factor: int) -> "GridSpec":
+    def coarsened(self, factor: int) -> GridSpec:
         """Same extents with voxels ``factor`` times larger (counts divided; must divide)."""
         for n in (self.num_x, self.num_z):
             if n % factor:

@@ -148,7 +148,7 @@ def make_agents(net: RoadNetwork, ego: EgoPlan, rng: np.random.Generator, cfg: P
             elif kind == "person":
                 tpl, (L, W) = person_template(rng)
                 off = rng.uniform(0.45, 0.95)
-                path = _sidewalk_path(net, rng, lambda r: r.outer_m - off)
+                path = _sidewalk_path(net, rng, lambda r, off=off: r.outer_m - off)
                 agent = Agent(tpl, 0.25, 0.25, path, rng.uniform(*cfg.walk_speed_mps), float(rng.uniform(0, 400)), True, False)
             else:
                 tpl, (L, W) = cyclist_template(rng)
@@ -165,7 +165,7 @@ def make_agents(net: RoadNetwork, ego: EgoPlan, rng: np.random.Generator, cfg: P
                     agent.s0_m += float(rng.uniform(20.0, 120.0))
                 xy, yaw = agent.pose_at(tt)
                 seen = (xy[:, 0] - exy_t[:, 0]) ** 2 + (xy[:, 1] - exy_t[:, 1]) ** 2 < _VISIBLE_M**2  # collisions far away are never seen
-                if not pool.collides(xy, reach, lambda: _trajectory_circles(xy, yaw, offs), rad, seen):
+                if not pool.collides(xy, reach, lambda xy=xy, yaw=yaw, offs=offs: _trajectory_circles(xy, yaw, offs), rad, seen):
                     pool.add(xy, reach, _trajectory_circles(xy, yaw, offs), rad)
                     agents.append(agent)
                     made += 1

@@ -12,8 +12,8 @@ renderer keeps using the true pose (``T_odom_base_true``).
 
 from __future__ import annotations
 
+from collections.abc import Iterator
 from dataclasses import dataclass, field, replace
-from typing import Iterator
 
 import numpy as np
 

@@ -206,7 +206,7 @@ def _markings(g: GroundRaster, net: RoadNetwork, rng: np.random.Generator, cfg: 
             else:
                 g.draw_polyline(edge, 0.12, 255, marks)
         # Stop lines across the right-hand lane and crosswalk stripes at both ends.
-        for end, node in ((0, r.a), (-1, r.b)):
+        for end in (0, -1):
             p = seg[end]
             d = seg[1] - seg[0] if end == 0 else seg[-1] - seg[-2]
             d = d / np.linalg.norm(d)

@@ -53,21 +53,21 @@ class Prims:
         return int(self.kind.shape[0])
 
     @staticmethod
-    def empty() -> "Prims":
+    def empty() -> Prims:
         return Prims(np.zeros(0, np.int8), np.zeros((0, 3)), np.zeros(0), np.zeros((0, 3)), np.zeros(0, np.int16),
                      np.zeros(0, np.uint8), np.zeros((0, 3), np.float32), np.zeros((0, 2), np.float32), np.zeros(0, np.int32))
 
     @staticmethod
-    def concat(parts: list["Prims"]) -> "Prims":
+    def concat(parts: list[Prims]) -> Prims:
         parts = [p for p in parts if len(p)]
         if not parts:
             return Prims.empty()
         return Prims(*[np.concatenate([getattr(p, f.name) for p in parts]) for f in fields(Prims)])
 
-    def take(self, idx: np.ndarray) -> "Prims":
+    def take(self, idx: np.ndarray) -> Prims:
         return Prims(*[getattr(self, f.name)[idx] for f in fields(Prims)])
 
-    def placed(self, xy: np.ndarray, yaw: np.ndarray) -> "Prims":
+    def placed(self, xy: np.ndarray, yaw: np.ndarray) -> Prims:
         """Copies of this template at poses ``xy`` (M, 2), ``yaw`` (M,): M*N primitives.
 
         ``obj`` becomes the pose index (callers offset it to global object ids).
@@ -106,7 +106,7 @@ class Footprints:
     fv_class: np.ndarray
 
     @staticmethod
-    def concat(parts: list["Footprints"]) -> "Footprints":
+    def concat(parts: list[Footprints]) -> Footprints:
         parts = [p for p in parts if len(p.yaw)]
         if not parts:
             return Footprints(np.zeros((0, 2)), np.zeros(0), np.zeros(0), np.zeros(0), np.zeros(0, np.uint8))

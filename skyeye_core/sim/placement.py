@@ -12,7 +12,7 @@ import numpy as np
 
 from .config import PopulationConfig, TownConfig
 from .ground import FOOTPRINT, FORECOURT, LAWN, ROAD, SIDEWALK, VERGE, GroundRaster
-from .objects import BOX, CYLINDER, ELLIPSOID, Footprints, Material, Prims, prims_from_rows, bike_template, car_template
+from .objects import BOX, CYLINDER, ELLIPSOID, Footprints, Material, Prims, bike_template, car_template, prims_from_rows
 from .roads import Road, RoadNetwork
 
 __all__ = ["place_buildings", "place_backyard_buildings", "pave_yards", "place_vegetation", "place_backdrop", "place_lamps", "place_parked",

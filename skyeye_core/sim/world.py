@@ -17,7 +17,15 @@ from .agents import Agent, EgoPlan, agents_at, make_agents, make_ego_plan
 from .config import SimConfig
 from .ground import GroundRaster, build_ground
 from .objects import Footprints, Prims
-from .placement import pave_yards, place_backdrop, place_backyard_buildings, place_buildings, place_lamps, place_parked, place_vegetation
+from .placement import (
+    pave_yards,
+    place_backdrop,
+    place_backyard_buildings,
+    place_buildings,
+    place_lamps,
+    place_parked,
+    place_vegetation,
+)
 from .roads import RoadNetwork, make_network
 from .textures import NoiseTexture, make_noise_texture
 

@@ -8,8 +8,8 @@ message type has a header (for TFMessage, the first transform's), else from the 
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Sequence
 
 from skyeye_core.errors import InputError
 

@@ -8,7 +8,7 @@ Pass the result to :meth:`skyeye_ros.bag.BagWriter.write` with the matching ``MS
 
 from __future__ import annotations
 
-from typing import Iterable, Sequence
+from collections.abc import Iterable, Sequence
 
 import numpy as np
 

@@ -8,8 +8,9 @@ fallback for bags without them (Humble-era sqlite3). ``log_ns`` is the bag's rec
 from __future__ import annotations
 
 import heapq
+from collections.abc import Iterable, Iterator, Sequence
 from pathlib import Path
-from typing import Iterable, Iterator, NamedTuple, Sequence
+from typing import NamedTuple
 
 from skyeye_core.errors import InputError
 
@@ -88,7 +89,7 @@ class BagReader:
         self._topic_infos: dict[str, TopicInfo] = {}
 
     # ---- open / close -----------------------------------------------------------------
-    def __enter__(self) -> "BagReader":
+    def __enter__(self) -> BagReader:
         from rosbags.highlevel import AnyReader
 
         try:

@@ -6,9 +6,9 @@ The default map (``msg_configs/topics_default.yaml``) has the DESIGN.md section 
 from __future__ import annotations
 
 import sys
+from collections.abc import Mapping
 from dataclasses import dataclass, field, fields
 from pathlib import Path
-from typing import Mapping, Optional
 
 from skyeye_core.config import ConfigError, load_config
 from skyeye_core.errors import InputError
@@ -33,14 +33,14 @@ ROLES: tuple[str, ...] = tuple(ROLE_MSGTYPES)
 class TopicMap:
     """Bag topic of each role (None = not used) plus the two frame names."""
 
-    image: Optional[str] = "/camera/image_raw"
-    image_compressed: Optional[str] = "/camera/image_raw/compressed"
-    camera_info: Optional[str] = "/camera/camera_info"
-    fv_semantic: Optional[str] = "/camera/semantic"
-    odometry: Optional[str] = "/odom"
-    extrinsics: Optional[str] = "/tf_static"
-    depth_gt: Optional[str] = "/camera/depth"
-    bev_gt: Optional[str] = "/bev/ground_truth"
+    image: str | None = "/camera/image_raw"
+    image_compressed: str | None = "/camera/image_raw/compressed"
+    camera_info: str | None = "/camera/camera_info"
+    fv_semantic: str | None = "/camera/semantic"
+    odometry: str | None = "/odom"
+    extrinsics: str | None = "/tf_static"
+    depth_gt: str | None = "/camera/depth"
+    bev_gt: str | None = "/bev/ground_truth"
     base_frame: str = "base_link"
     camera_frame: str = "camera_optical_frame"
     source: str = field(default="", compare=False)  # file it was loaded from (for messages); not a YAML key
@@ -54,11 +54,11 @@ class TopicMap:
             if not isinstance(getattr(self, f), str) or not getattr(self, f):
                 raise ValueError(f"topic map {f}: expected a non-empty frame name")
 
-    def roles(self) -> dict[str, Optional[str]]:
+    def roles(self) -> dict[str, str | None]:
         """``{role: topic or None}`` for every role."""
         return {r: getattr(self, r) for r in ROLES}
 
-    def present_roles(self, topics: Mapping[str, object]) -> dict[str, Optional[str]]:
+    def present_roles(self, topics: Mapping[str, object]) -> dict[str, str | None]:
         """``{role: topic}`` where the bag (``topics``: name -> info with ``msgtype``) has it with an accepted type."""
         out = {}
         for role, t in self.roles().items():
@@ -121,14 +121,14 @@ def load_topic_map(path: str | Path | None = None) -> TopicMap:
 class _TopicMapFile:
     """The YAML keys of a topic map file (TopicMap minus ``source``)."""
 
-    image: Optional[str] = TopicMap.image
-    image_compressed: Optional[str] = TopicMap.image_compressed
-    camera_info: Optional[str] = TopicMap.camera_info
-    fv_semantic: Optional[str] = TopicMap.fv_semantic
-    odometry: Optional[str] = TopicMap.odometry
-    extrinsics: Optional[str] = TopicMap.extrinsics
-    depth_gt: Optional[str] = TopicMap.depth_gt
-    bev_gt: Optional[str] = TopicMap.bev_gt
+    image: str | None = TopicMap.image
+    image_compressed: str | None = TopicMap.image_compressed
+    camera_info: str | None = TopicMap.camera_info
+    fv_semantic: str | None = TopicMap.fv_semantic
+    odometry: str | None = TopicMap.odometry
+    extrinsics: str | None = TopicMap.extrinsics
+    depth_gt: str | None = TopicMap.depth_gt
+    bev_gt: str | None = TopicMap.bev_gt
     base_frame: str = TopicMap.base_frame
     camera_frame: str = TopicMap.camera_frame
 

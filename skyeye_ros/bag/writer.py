@@ -62,7 +62,7 @@ class BagWriter:
         self.counts: dict[str, int] = {}
 
     # ---- context manager --------------------------------------------------------------
-    def __enter__(self) -> "BagWriter":
+    def __enter__(self) -> BagWriter:
         from rosbags.rosbag2 import StoragePlugin, Writer
         from rosbags.rosbag2.enums import CompressionFormat, CompressionMode
 

@@ -114,7 +114,6 @@ def scan_bag(path: str | Path, tm: TopicMap, require_labels: bool = True, need_e
     intrinsics: list = []
     transforms: dict = {}
     facts = {"frame": "", "child": "", "wh": None, "grid": None}
-    damage = None
     n_msgs = 0
     with open_bag(path) as (reader, damage):
         roles = choose_roles(name, reader.topics, tm, require_labels, need_extrinsics)

@@ -76,7 +76,7 @@ def _progress(total: int | None, desc: str, enabled: bool):
 
 
 def extract(bags: list[str | Path], out: str | Path, topics: str | Path | None = None,
-            config: ExtractConfig = ExtractConfig(), shard: tuple[int, int] | None = None, workers: int = 1,
+            config: ExtractConfig | None = None, shard: tuple[int, int] | None = None, workers: int = 1,
             overwrite: bool = False, grid: str | None = None, T_base_cam: np.ndarray | None = None,
             intrinsics_from: str = "P", progress: bool = True, log=print) -> ExtractResult:
     """Extract frames, poses, labels and windows from ``bags`` into ``out``.
@@ -85,7 +85,7 @@ def extract(bags: list[str | Path], out: str | Path, topics: str | Path | None =
         bags: rosbag2 directories / .mcap / ROS 1 .bag files; each bag starts a new scene.
         out: extract directory (staged in ``out.partial``; with ``shard`` in ``out.shard-i-of-n``).
         topics: topic map YAML (None: msg_configs/topics_default.yaml).
-        config: synchronisation, size, subsampling and window options.
+        config: synchronisation, size, subsampling and window options (None: ``ExtractConfig()``).
         shard: ``(i, n)``: write only the i-th of n contiguous blocks of frames.
         workers: threads that decode/resize/encode frames.
         grid: ``paper`` or ``lite`` for bev_gt/ and pseudolabels/ (default: the grid of the
@@ -96,6 +96,7 @@ def extract(bags: list[str | Path], out: str | Path, topics: str | Path | None =
     Raises:
         InputError: missing roles, no usable odometry, changing intrinsics, bad extrinsics, ...
     """
+    config = ExtractConfig() if config is None else config
     bags = [Path(b) for b in bags]
     if not bags:
         raise InputError("no bag given; expected one or more rosbag2 directories or .mcap/.bag files")

@@ -10,11 +10,11 @@ before the damage is served, with the same interface :mod:`skyeye_ros.extract` u
 from __future__ import annotations
 
 import struct
-from contextlib import contextmanager
 import zlib
+from collections.abc import Iterator
+from contextlib import contextmanager
 from io import BytesIO
 from pathlib import Path
-from typing import Iterator
 
 from skyeye_core.errors import InputError
 
@@ -114,7 +114,7 @@ class SalvageReader:
             counts.setdefault(topic, [msgtype, 0])[1] += 1
         self.topics = {t: TopicInfo(mt, n) for t, (mt, n) in sorted(counts.items())}
 
-    def __enter__(self) -> "SalvageReader":
+    def __enter__(self) -> SalvageReader:
         return self
 
     def __exit__(self, *exc) -> None:

@@ -5,7 +5,15 @@ import pytest
 
 from skyeye_core.classes import BEV_CLASSES, FV_SKY, fv_id, fv_to_bev
 from skyeye_core.errors import InputError
-from skyeye_core.geometry import PAPER_GRID, R_BASE_CAM_OPTICAL, inv_T, make_T, scale_intrinsics, transform_points, unproject_depth_map
+from skyeye_core.geometry import (
+    PAPER_GRID,
+    R_BASE_CAM_OPTICAL,
+    inv_T,
+    make_T,
+    scale_intrinsics,
+    transform_points,
+    unproject_depth_map,
+)
 from skyeye_core.sim import KITTI360_K, SMALL_TOWN, camera_K, generate_world, render_frame, simulate_drive
 from skyeye_core.sim.bev_gt import levelled_T_odom_cam
 

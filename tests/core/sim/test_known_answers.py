@@ -4,7 +4,15 @@ import numpy as np
 import pytest
 
 from skyeye_core.classes import FV_SKY, bev_id, fv_id
-from skyeye_core.geometry import PAPER_GRID, R_BASE_CAM_OPTICAL, inv_T, make_T, project, relative_T_cami_cam0, transform_points
+from skyeye_core.geometry import (
+    PAPER_GRID,
+    R_BASE_CAM_OPTICAL,
+    inv_T,
+    make_T,
+    project,
+    relative_T_cami_cam0,
+    transform_points,
+)
 from skyeye_core.sim import camera_K, render_frame, simulate_drive
 from skyeye_core.sim.scenes import box_prim, flat_world, parked_car
 

@@ -7,8 +7,8 @@ import sys
 
 import numpy as np
 import pytest
+from xt_bagmaker import T_BASE_CAM, WH, K, T_odom_base, image_of, labels_of, make_bag
 
-from xt_bagmaker import K, T_BASE_CAM, WH, T_odom_base, image_of, labels_of, make_bag
 from skyeye_core.data import Extract, ExtractConfig
 from skyeye_core.errors import InputError
 from skyeye_ros.cli import main as cli_main

@@ -12,7 +12,8 @@ from pathlib import Path
 import numpy as np
 
 from skyeye_core.geometry import R_BASE_CAM_OPTICAL, make_K, make_T, rpy_to_R
-from skyeye_ros.bag import BagWriter, messages as m
+from skyeye_ros.bag import BagWriter
+from skyeye_ros.bag import messages as m
 
 MS = 1_000_000
 T_BASE_CAM = make_T(R_BASE_CAM_OPTICAL, [1.5, 0.0, 1.6])

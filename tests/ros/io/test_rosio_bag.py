@@ -6,6 +6,15 @@ import shutil
 import numpy as np
 import pytest
 import yaml
+from rosio_samples import (
+    LOG_DELAY_NS,
+    NUM_FRAMES,
+    T0_NS,
+    T_BASE_CAMLINK,
+    T_CAMLINK_OPT,
+    assert_msg_equal,
+    write_sample_bag,
+)
 
 from skyeye_core.errors import InputError
 from skyeye_core.geometry import inv_T
@@ -20,16 +29,6 @@ from skyeye_ros.bag import (
     typestore,
 )
 from skyeye_ros.bag import messages as M
-
-from rosio_samples import (
-    LOG_DELAY_NS,
-    NUM_FRAMES,
-    T0_NS,
-    T_BASE_CAMLINK,
-    T_CAMLINK_OPT,
-    assert_msg_equal,
-    write_sample_bag,
-)
 
 
 def test_bag_reads_back_identical(sample_bag):

@@ -6,11 +6,10 @@ import subprocess
 import sys
 
 import pytest
+from rosio_samples import FRAME_DT_NS, IMAGE_WH, NUM_FRAMES, ODOM_DT_NS, T0_NS
 
 from skyeye_ros.bag import bag_info
 from skyeye_ros.cli import main
-
-from rosio_samples import FRAME_DT_NS, IMAGE_WH, NUM_FRAMES, ODOM_DT_NS, T0_NS
 
 
 def test_info_json_schema_counts_rates_roles(sample_bag, capsys):

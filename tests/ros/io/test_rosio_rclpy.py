@@ -8,13 +8,13 @@ sensor_msgs = pytest.importorskip("sensor_msgs.msg")
 nav_msgs = pytest.importorskip("nav_msgs.msg")
 geometry_msgs = pytest.importorskip("geometry_msgs.msg")
 
+from rosio_samples import assert_msg_equal  # noqa: E402
+from test_rosio_image import SAMPLES  # noqa: E402
+
 from skyeye_core.geometry import LITE_GRID, make_K, make_T, rpy_to_R  # noqa: E402
 from skyeye_ros import convert as C  # noqa: E402
 from skyeye_ros.bag import messages as M  # noqa: E402
 from skyeye_ros.bag import typestore  # noqa: E402
-
-from rosio_samples import assert_msg_equal  # noqa: E402
-from test_rosio_image import SAMPLES  # noqa: E402
 
 T = make_T(rpy_to_R(0.1, -0.2, 0.3), [1.0, -2.0, 0.5])
 

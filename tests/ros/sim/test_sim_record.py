@@ -39,7 +39,7 @@ def bag(tmp_path_factory):
 
 def _by_topic(msgs):
     out = {}
-    for topic, msgtype, log_ns, msg in msgs:
+    for topic, _msgtype, log_ns, msg in msgs:
         out.setdefault(topic, []).append((log_ns, msg))
     return out
 
