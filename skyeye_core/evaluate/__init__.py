@@ -1,1 +1,9 @@
-"""evaluate."""
+"""BEV evaluation: one confusion matrix per split (bev_metrics), the IPM baseline (ipm), the paper's numbers (paper).
+
+``skyeye evaluate``, replay, fusion and the benchmarks all score with :class:`BevMetrics`.
+"""
+
+from .bev_metrics import BevMetrics, table1_markdown
+from .ipm import ipm_bev
+
+__all__ = ["BevMetrics", "table1_markdown", "ipm_bev"]
