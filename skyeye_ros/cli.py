@@ -7,6 +7,12 @@ Each sub-command lives in its own module under :mod:`skyeye_ros.commands` and de
     def add_arguments(parser): ...      # argparse arguments
     def run(args) -> int: ...           # calls the library function; returns the exit code
 
+The modules are listed in :data:`COMMANDS` (one line each, in ``--help`` order), so reading
+this file shows every sub-command and the module behind it. A new command module adds its line
+there. A listed module that is not in the tree (yet) is left out of the parser rather than
+breaking every other command; ``tests/ros/io/test_cli_table.py`` checks the table and the
+directory agree.
+
 Modules import heavy dependencies (torch, onnxruntime) inside ``run`` so that ``skyeye
 --help`` stays fast. Errors of type SkyEyeError/ValueError/OSError print as one line
 ``skyeye <cmd>: error: ...`` and exit 1.
@@ -16,24 +22,38 @@ from __future__ import annotations
 
 import argparse
 import importlib
-import pkgutil
 import sys
+from types import ModuleType
 
 from skyeye_core.errors import SkyEyeError
 
-from . import commands as _commands_pkg
+__all__ = ["COMMANDS", "main", "build_parser", "command_modules"]
 
-__all__ = ["main", "build_parser"]
+# Sub-command modules of skyeye_ros.commands, one line each (add yours here).
+COMMANDS: tuple[str, ...] = (
+    "info",
+    "simulate",
+    "extract",
+    "train_depth",
+    "predict_depth",
+    "eval_depth",
+    "pseudolabel",
+    "model_report",
+    "export",
+    "demo",
+)
 
 
-def _command_modules() -> list:
+def command_modules() -> list[ModuleType]:
+    """The modules of :data:`COMMANDS` that exist, in table order."""
     mods = []
-    for info in sorted(pkgutil.iter_modules(_commands_pkg.__path__), key=lambda m: m.name):
-        if info.name.startswith("_"):
-            continue
-        mod = importlib.import_module(f"{_commands_pkg.__name__}.{info.name}")
-        if hasattr(mod, "NAME") and hasattr(mod, "run"):
-            mods.append(mod)
+    for name in COMMANDS:
+        full = f"skyeye_ros.commands.{name}"
+        try:
+            mods.append(importlib.import_module(full))
+        except ModuleNotFoundError as exc:
+            if exc.name != full:  # a missing dependency inside an existing module is a real error
+                raise
     return mods
 
 
@@ -42,7 +62,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="skyeye", description="SkyEye BEV semantic mapping: offline tools.")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     sub.required = True
-    for mod in _command_modules():
+    for mod in command_modules():
         p = sub.add_parser(mod.NAME, help=getattr(mod, "HELP", ""), description=getattr(mod, "HELP", ""))
         mod.add_arguments(p)
         p.set_defaults(_run=mod.run, _name=mod.NAME)
