@@ -90,9 +90,9 @@ def record_drive(out: str | Path, num_frames: int, image_wh: tuple[int, int], se
               "skyeye.sim.compressed": str(bool(compressed))}
     frames = drive.frames()
     if progress:
-        from tqdm import tqdm
+        from skyeye_core.progress import progress as progress_bar
 
-        frames = tqdm(frames, total=num_frames, desc="simulate", unit="frame")
+        frames = progress_bar(frames, total=num_frames, desc="simulate", unit="frame")
     t_start = time.perf_counter()
     with BagWriter(out, overwrite=overwrite, custom_data=custom) as bag:
         for fr in frames:

@@ -13,12 +13,12 @@ file that exists is complete (a crash or a full disk leaves at most a ``*.tmp`` 
 from __future__ import annotations
 
 import io
-import json
-import os
 from pathlib import Path
 
 import cv2
 import numpy as np
+
+from ..atomic import atomic_write_bytes, atomic_write_json
 
 __all__ = [
     "atomic_write_bytes",
@@ -36,25 +36,6 @@ __all__ = [
 ]
 
 DEPTH_PNG_MAX_M = 65.535
-
-
-def atomic_write_bytes(path: Path, data: bytes) -> None:
-    """Write ``data`` to ``path`` via a temporary sibling and a rename (parent created if missing)."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    try:
-        with open(tmp, "wb") as f:
-            f.write(data)
-        os.replace(tmp, path)
-    except BaseException:
-        tmp.unlink(missing_ok=True)
-        raise
-
-
-def atomic_write_json(path: Path, obj, indent: int | None = 1) -> None:
-    """JSON file written atomically."""
-    atomic_write_bytes(Path(path), (json.dumps(obj, indent=indent) + "\n").encode())
 
 
 # zlib strategy / PNG row filter per content (measured on 704x192 frames, see docs/extract_depth.md):

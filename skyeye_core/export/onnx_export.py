@@ -23,6 +23,7 @@ from pathlib import Path
 import torch
 from torch import nn
 
+from ..atomic import atomic_path
 from ..config import config_to_dict
 from ..model.config import default_intrinsics
 from .metadata import METADATA_KEY, ModelMetadata
@@ -96,8 +97,7 @@ def export_onnx(net: nn.Module, out_path: str | os.PathLike, image_wh: tuple[int
         dim_h = torch.export.Dim("height", min=MIN_DYNAMIC_SIZE, max=4096)
         dim_w = torch.export.Dim("width", min=MIN_DYNAMIC_SIZE, max=8192)
         shapes = {"image": {1: dim_h, 2: dim_w}, "intrinsics": None}
-    tmp = out_path.with_name(f".{out_path.name}.tmp-{os.getpid()}")
-    try:
+    with atomic_path(out_path) as tmp:
         log = io.StringIO()  # the exporter prints progress lines; keep them off the CLI's stdout
         with warnings.catch_warnings(), torch.no_grad(), contextlib.redirect_stdout(log):
             warnings.simplefilter("ignore")
@@ -111,10 +111,6 @@ def export_onnx(net: nn.Module, out_path: str | os.PathLike, image_wh: tuple[int
         entry = proto.metadata_props.add()
         entry.key, entry.value = METADATA_KEY, meta.to_json()
         onnx.save(proto, str(tmp))
-        os.replace(tmp, out_path)
-    finally:
-        if tmp.exists():
-            tmp.unlink()
     return out_path
 
 

@@ -9,7 +9,6 @@ staging directory; the metadata is written last and the directory renamed into p
 from __future__ import annotations
 
 import json
-import sys
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -31,6 +30,7 @@ from skyeye_core.data.extract import SCHEMA_VERSION
 from skyeye_core.data.manifest import build_manifest
 from skyeye_core.errors import InputError
 from skyeye_core.geometry import resize_intrinsics
+from skyeye_core.progress import progress
 
 from ..bag import load_topic_map, lookup_transform, resolve_bag_path
 from .bev import NAMED_GRIDS
@@ -69,10 +69,7 @@ def _T_base_cam(scan: BagScan, tm, override: np.ndarray | None) -> np.ndarray:
 
 
 def _progress(total: int | None, desc: str, enabled: bool):
-    from tqdm import tqdm
-
-    return tqdm(total=total, desc=desc, unit="msg" if total is None else "file", disable=not enabled, leave=False,
-                file=sys.stderr, dynamic_ncols=True)
+    return progress(total=total, desc=desc, unit="msg" if total is None else "file", enabled=enabled, leave=False)
 
 
 def extract(bags: list[str | Path], out: str | Path, topics: str | Path | None = None,
