@@ -40,6 +40,7 @@ COMMANDS: tuple[str, ...] = (
     "pseudolabel",
     "model_report",
     "export",
+    "evaluate",
     "demo",
 )
 

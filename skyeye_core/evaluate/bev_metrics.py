@@ -52,7 +52,7 @@ class BevMetrics:
         self.meter.update(gt, pred, valid)
         self.frames += 1
 
-    def merge(self, other: "BevMetrics") -> "BevMetrics":
+    def merge(self, other: BevMetrics) -> BevMetrics:
         """Add another accumulator's counts (e.g. from another process)."""
         self.meter.merge(other.meter)
         self.frames += other.frames

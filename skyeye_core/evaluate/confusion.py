@@ -65,13 +65,13 @@ class ConfusionMeter:
         self.cm = np.zeros((self.num_classes, self.num_classes), dtype=np.int64)
         self.missed = np.zeros(self.num_classes, dtype=np.int64)
 
-    def update(self, gt: np.ndarray, pred: np.ndarray, valid: np.ndarray | None = None) -> "ConfusionMeter":
+    def update(self, gt: np.ndarray, pred: np.ndarray, valid: np.ndarray | None = None) -> ConfusionMeter:
         cm, missed = confusion_matrix(gt, pred, self.num_classes, valid)
         self.cm += cm
         self.missed += missed
         return self
 
-    def merge(self, other: "ConfusionMeter") -> "ConfusionMeter":
+    def merge(self, other: ConfusionMeter) -> ConfusionMeter:
         self.cm += other.cm
         self.missed += other.missed
         return self

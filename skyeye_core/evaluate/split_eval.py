@@ -1,0 +1,135 @@
+"""``skyeye evaluate``: score a BEV model (and optionally the IPM baseline) on the frames of one or more extracts.
+
+Every frame with ``bev_gt/`` counts, one confusion matrix over all of them (:class:`BevMetrics`). The IPM baseline
+is scored on exactly the same frames and cells; a frame without FV labels gives IPM no prediction there (all misses).
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import InputError
+from .bev_metrics import BevMetrics, table1_markdown
+from .ipm import ipm_bev
+from .predictors import load_predictor
+
+__all__ = ["evaluate", "BASELINES", "gt_frames"]
+
+BASELINES = ("ipm",)
+
+
+def gt_frames(ex, command: str = "skyeye evaluate") -> list[int]:
+    """Indices of the frames of extract ``ex`` that have BEV ground truth; InputError naming ``command`` if none."""
+    idx = [f.index for f in ex.frames if f.has.get("bev_gt", False) and ex.path("bev_gt", f.index).is_file()]
+    if not idx:
+        raise InputError(f"{command}: {ex.root / 'bev_gt'}: no BEV ground truth in this extract; evaluation needs "
+                         "bags with the /bev/ground_truth topic (skyeye simulate records it, skyeye extract writes bev_gt/)")
+    return idx
+
+
+def evaluate(model, extract_dirs, baseline: str | None = None, *, every: int = 1, max_frames: int | None = None,
+             num_threads: int = 0, progress: bool = False, name: str | None = None,
+             command: str = "skyeye evaluate") -> dict:
+    """Score ``model`` on the BEV GT of ``extract_dirs``.
+
+    Args:
+        model: checkpoint / ``.onnx`` path, a SkyEyeNet, or a :class:`~skyeye_core.evaluate.predictors.BevPredictor`;
+            None to score only the baseline.
+        extract_dirs: one or more extract directories (or Extract objects).
+        baseline: None or ``"ipm"`` (scored on the same frames and cells).
+        every: use every n-th GT frame of each extract.
+        max_frames: at most this many GT frames per extract (after ``every``).
+        num_threads: torch / onnxruntime threads (0 = default).
+        progress: tqdm progress bar on stderr.
+        name: row name of the model in the table (default: run directory or file stem).
+        command: named in error messages.
+    Returns:
+        ``{"model": {"name", "path", "profile", "image_wh", "grid"} | None, "metrics": BevMetrics.result() | None,
+        "baselines": {"ipm": result}, "extracts": [{"dir", "frames", "image_wh", "metrics", "baselines"}],
+        "frames", "wall_s", "seconds_per_frame", "table_md"}``.
+    Raises:
+        InputError: a missing extract or bev_gt/, a grid that differs from the model's, an unknown baseline.
+    """
+    from ..data.extract import Extract
+
+    if baseline is not None and baseline not in BASELINES:
+        raise InputError(f"{command}: --baseline {baseline!r}: expected one of {list(BASELINES)}")
+    if model is None and baseline is None:
+        raise InputError(f"{command}: nothing to evaluate (no model and no baseline)")
+    dirs = [extract_dirs] if isinstance(extract_dirs, (str, Path, Extract)) else list(extract_dirs)
+    if not dirs:
+        raise InputError(f"{command}: no extract directory given")
+    if every < 1:
+        raise InputError(f"{command}: --every must be >= 1, got {every}")
+    exs = [d if isinstance(d, Extract) else Extract(d) for d in dirs]
+    plans = [(ex, gt_frames(ex, command)[::every][:max_frames]) for ex in exs]
+    pred = load_predictor(model, num_threads=num_threads, name=name) if model is not None else None
+    for ex, _ in plans:
+        if pred is not None and pred.grid != ex.grid:
+            raise InputError(f"{command}: {ex.root}/manifest.json: BEV grid {ex.grid.bev_shape_zx} ({ex.grid}) differs "
+                             f"from the model's {pred.grid.bev_shape_zx} ({pred.grid}); extract with the model's grid")
+    total = BevMetrics()
+    total_ipm = BevMetrics()
+    per_extract = []
+    n_all = sum(len(f) for _, f in plans)
+    bar = None
+    if progress:
+        from tqdm import tqdm
+
+        bar = tqdm(total=n_all, desc="evaluate", unit="frame", dynamic_ncols=True)
+    t0 = time.perf_counter()
+    t_model = 0.0
+    try:
+        for ex, frames in plans:
+            m, m_ipm = BevMetrics(), BevMetrics()
+            for i in frames:
+                gt = ex.bev_gt(i)
+                K = ex.K_of(i)
+                if pred is not None:
+                    rgb = ex.rgb(i)
+                    ts = time.perf_counter()
+                    p = pred.predict(rgb, K)
+                    t_model += time.perf_counter() - ts
+                    if p.shape != gt.shape:
+                        raise InputError(f"{command}: model output {p.shape} differs from {ex.path('bev_gt', i)} {gt.shape}")
+                    m.update(p, gt)
+                if baseline == "ipm":
+                    fv = ex.fv_semantic(i)
+                    b = np.full(gt.shape, 255, np.uint8) if fv is None else ipm_bev(fv, K, ex.T_base_cam, ex.grid)
+                    m_ipm.update(b, gt)
+                if bar is not None:
+                    bar.update(1)
+            total.merge(m)
+            total_ipm.merge(m_ipm)
+            per_extract.append({
+                "dir": str(ex.root), "frames": len(frames), "image_wh": list(ex.image_wh),
+                "metrics": m.result() if pred is not None else None,
+                "baselines": {"ipm": m_ipm.result()} if baseline else {},
+            })
+    finally:
+        if bar is not None:
+            bar.close()
+    wall = time.perf_counter() - t0
+    out: dict = {
+        "model": None if pred is None else {
+            "name": pred.name, "path": str(model) if isinstance(model, (str, Path)) else None,
+            "profile": getattr(pred, "profile", None), "image_wh": list(pred.image_wh) if pred.image_wh else None,
+            "grid": pred.grid.to_dict(),
+        },
+        "metrics": total.result() if pred is not None else None,
+        "baselines": {"ipm": total_ipm.result()} if baseline else {},
+        "extracts": per_extract,
+        "frames": n_all,
+        "wall_s": round(wall, 3),
+        "seconds_per_frame": round(t_model / n_all, 4) if (pred is not None and n_all) else None,
+    }
+    rows = {}
+    if baseline == "ipm":
+        rows["IPM"] = dict(out["baselines"]["ipm"], bev_gt=False)
+    if pred is not None:
+        rows[pred.name] = out["metrics"]
+    out["table_md"] = table1_markdown(rows, include_paper=True)
+    return out

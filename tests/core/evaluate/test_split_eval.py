@@ -1,0 +1,156 @@
+"""skyeye evaluate on a tiny extract: a GT-echoing model double scores 100, IPM on its own projection scores 100,
+errors name the command, and the CLI writes JSON + Markdown."""
+
+import hashlib
+import json
+
+import numpy as np
+import pytest
+
+from skyeye_core.classes import bev_id, fv_id
+from skyeye_core.data import ArrayFrame, write_extract
+from skyeye_core.errors import InputError
+from skyeye_core.evaluate import evaluate, ipm_bev
+from skyeye_core.geometry import LITE_GRID, R_BASE_CAM_OPTICAL, GridSpec, make_K, make_T
+from skyeye_ros.cli import main
+
+GRID = GridSpec(x_min_m=-10.25, y_min_m=-3.0, z_min_m=-0.25, voxel_m=0.5, num_x=41, num_y=10, num_z=41, bev_subdiv=1)
+K = make_K(100.0, 100.0, 50.0, 40.0)
+W, H = 100, 80
+T_BASE_CAM = make_T(R_BASE_CAM_OPTICAL, [0.0, 0.0, 1.5])
+
+
+def _fv(seed: int) -> np.ndarray:
+    fv = np.full((H, W), fv_id("sky"), np.uint8)
+    fv[40:] = fv_id("road")
+    fv[45:, :30] = fv_id("sidewalk")
+    fv[50:60, 60 + seed: 75 + seed] = fv_id("car")
+    return fv
+
+
+def _frames(n: int, with_gt: bool = True) -> list[ArrayFrame]:
+    rng = np.random.default_rng(0)
+    out = []
+    for i in range(n):
+        fv = _fv(i)
+        gt = ipm_bev(fv, K, T_BASE_CAM, GRID) if with_gt else None
+        T = make_T(np.eye(3), [0.0, 0.0, float(i)])
+        out.append(ArrayFrame(stamp_ns=i * 100_000_000, T_odom_cam=T, rgb=rng.integers(0, 255, (H, W, 3), np.uint8),
+                              fv_labels=fv, bev_gt=gt))
+    return out
+
+
+@pytest.fixture(scope="module")
+def tiny(tmp_path_factory):
+    return write_extract(tmp_path_factory.mktemp("ev") / "ex", K, T_BASE_CAM, _frames(3), grid=GRID)
+
+
+class EchoGT:
+    """Model double: looks the frame's BEV GT up by its image (so it 'predicts' the GT exactly)."""
+
+    def __init__(self, extract_dir, grid, image_wh=None):
+        from skyeye_core.data.extract import Extract
+
+        ex = Extract(extract_dir)
+        self.name, self.grid, self.image_wh = "echo", grid, image_wh
+        self.table = {hashlib.sha1(ex.rgb(i).tobytes()).hexdigest(): ex.bev_gt(i) for i in range(len(ex))}
+
+    def predict(self, image_rgb, K):
+        return self.table[hashlib.sha1(image_rgb.tobytes()).hexdigest()]
+
+
+def test_model_that_outputs_the_gt_scores_100_and_ipm_of_its_own_projection_too(tiny):
+    res = evaluate(EchoGT(tiny, GRID), [tiny], baseline="ipm")
+    m, ipm = res["metrics"], res["baselines"]["ipm"]
+    assert res["frames"] == 3 and m["frames"] == 3
+    assert m["miou_present"] == pytest.approx(100.0, abs=1e-3)
+    assert ipm["miou_present"] == pytest.approx(100.0, abs=1e-3)
+    assert m["present"]["car"] and not m["present"]["truck"]
+    # mIoU over all 8 classes: 3 present (road, sidewalk, car) at 100, 5 absent at 0
+    assert m["miou"] == pytest.approx(300 / 8, abs=1e-3)
+    assert m["cells"] == ipm["cells"] > 0
+    assert "| echo |" in res["table_md"] and "| IPM | no |" in res["table_md"] and "absent" in res["table_md"]
+
+
+def test_predicting_nothing_scores_zero(tiny):
+    class Blind(EchoGT):
+        def predict(self, image_rgb, K):
+            return np.full(GRID.bev_shape_zx, 255, np.uint8)
+
+    res = evaluate(Blind(tiny, GRID), tiny)
+    assert res["metrics"]["miou_present"] == 0.0 and res["metrics"]["cells"] > 0
+
+
+def test_every_and_max_frames_pick_frames(tiny):
+    assert evaluate(EchoGT(tiny, GRID), tiny, every=2)["frames"] == 2
+    assert evaluate(EchoGT(tiny, GRID), tiny, max_frames=1)["frames"] == 1
+
+
+def test_missing_bev_gt_names_the_command(tmp_path):
+    ex = write_extract(tmp_path / "nogt", K, T_BASE_CAM, _frames(2, with_gt=False), grid=GRID)
+    with pytest.raises(InputError, match=r"skyeye evaluate: .*bev_gt.*no BEV ground truth"):
+        evaluate(None, ex, baseline="ipm")
+
+
+def test_grid_mismatch_is_a_clear_error(tiny):
+    with pytest.raises(InputError, match="BEV grid"):
+        evaluate(EchoGT(tiny, LITE_GRID), tiny)
+
+
+def test_image_of_another_size_is_resized_with_its_intrinsics(tiny):
+    seen = {}
+
+    class SizeProbe(EchoGT):
+        def predict(self, image_rgb, K):
+            from skyeye_core.evaluate.predictors import prepare_frame
+
+            img, K2 = prepare_frame(image_rgb, K, (200, 160))
+            seen["shape"], seen["K"] = img.shape, K2
+            return np.full(GRID.bev_shape_zx, 0, np.uint8)
+
+    evaluate(SizeProbe(tiny, GRID), tiny, max_frames=1)
+    assert seen["shape"] == (160, 200, 3)
+    assert seen["K"][0, 0] == pytest.approx(200.0) and seen["K"][0, 2] == pytest.approx(100.5)
+
+
+def test_cli_baseline_only_writes_json_and_markdown(tiny, tmp_path, capsys):
+    js, md = tmp_path / "r.json", tmp_path / "r.md"
+    assert main(["evaluate", "none", str(tiny), "--baseline", "ipm", "--json", str(js), "--markdown", str(md),
+                 "--no-progress"]) == 0
+    res = json.loads(js.read_text())
+    assert res["baselines"]["ipm"]["miou_present"] == pytest.approx(100.0, abs=1e-3)
+    assert md.read_text().startswith("| Method | GT? |")
+    assert "absent from the GT" in capsys.readouterr().out
+
+
+def test_cli_missing_model_file_is_one_line_error(tiny, tmp_path, capsys):
+    assert main(["evaluate", str(tmp_path / "nope.pt"), str(tiny), "--no-progress"]) == 1
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("skyeye evaluate: error:") and "nope.pt" in err and "\n" not in err
+
+
+def test_car_cells_in_ipm_gt_exist(tiny):
+    from skyeye_core.data.extract import Extract
+
+    assert np.any(Extract(tiny).bev_gt(0) == bev_id("car"))
+
+
+def test_checkpoint_is_loaded_resized_and_scored(tiny, tmp_path):
+    import dataclasses
+
+    import torch
+
+    from skyeye_core.model.checkpoint import save_checkpoint
+    from skyeye_core.model.config import load_profile
+    from skyeye_core.model.skyeye import SkyEyeNet, calibrate_batchnorm
+
+    torch.manual_seed(0)
+    cfg = dataclasses.replace(load_profile("lite"), image_wh=(128, 64), grid=GRID)
+    net = SkyEyeNet(cfg)
+    calibrate_batchnorm(net, torch.rand(2, 3, 64, 128), torch.tensor(K * [[1.28], [0.8], [1]], dtype=torch.float32).expand(2, 3, 3))
+    ckpt = save_checkpoint(tmp_path / "run" / "last.pt", net)
+    res = evaluate(ckpt, tiny, max_frames=2)
+    assert res["model"]["name"] == "run" and res["model"]["image_wh"] == [128, 64]
+    assert res["metrics"]["frames"] == 2 and res["metrics"]["cells"] > 0
+    assert 0.0 <= res["metrics"]["miou"] <= 100.0
+    assert res["metrics"]["coverage"] == pytest.approx(1.0)  # argmax predicts a class on every cell
