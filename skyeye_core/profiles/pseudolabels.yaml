@@ -2,9 +2,20 @@
 # skyeye-reference.md section 7.2. Distances in metres. Unknown keys are an error.
 # See docs/pseudolabels.md for what each step does.
 
-# window: labelled frames of the same scene from t0 - window_past to t0 + window_future
-window_past: 5
-window_future: 30
+# The window (labelled frames of the same scene from t0 - B to t0 + A) is NOT set here: it is the extract's
+# windows.json, written by `skyeye extract --pseudolabel-window B,A` (default 5,30).
+
+# depth source: pred = depth_pred/ (skyeye predict-depth), gt = depth_gt/ (evaluation only),
+# geometric = ground plane from T_base_cam + stixels (no network, no GT), fused = network where it agrees
+# with the geometry, geometry elsewhere (docs/pseudolabels.md "Depth sources"). `--depth` overrides it.
+depth: geometric
+geometric:
+  raised_height_m: 0.15   # sidewalk and terrain stand this far above the road (the curb)
+  contact_gap_px: 2       # unlabelled pixels allowed between a vertical run and the ground below it
+  max_depth_m: 80.0       # contacts farther than this get no depth
+fused:
+  agree_rel: 0.15         # network depth within 15 % of the geometry counts as agreeing (then it is used)
+  fill_vertical: true     # vertical pixels without a ground contact take the network depth
 accumulate: true          # false = t0 alone (Table 3 "no accumulation")
 lift: depth               # depth | ipm (Table 3 "IPM instead of depth": flat-ground back-projection)
 dynamic_mode: box         # box | cluster (no boxes) | points (no clustering, no boxes)

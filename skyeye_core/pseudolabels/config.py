@@ -9,9 +9,12 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Literal, get_args
 
 from ..classes import BEV_CLASSES, BEV_DYNAMIC, BEV_STATIC
 from ..config import ConfigError, config_from_dict, load_config
+from ..depth.fused import FusedDepthConfig
+from ..depth.geometric import GeometricDepthConfig
 
 __all__ = [
     "DynamicClassConfig",
@@ -21,13 +24,23 @@ __all__ = [
     "default_profile_path",
     "STATIC_NAMES",
     "DYNAMIC_NAMES",
+    "DepthSource",
+    "DEPTH_SOURCES",
 ]
 
 STATIC_NAMES: tuple[str, ...] = tuple(BEV_CLASSES[i] for i in BEV_STATIC)
 DYNAMIC_NAMES: tuple[str, ...] = tuple(BEV_CLASSES[i] for i in BEV_DYNAMIC)
-LIFT_MODES = ("depth", "ipm")
-DYNAMIC_MODES = ("box", "cluster", "points")
-FLAT_DEPTH_MODES = ("depth", "ground_plane")
+DepthSource = Literal["pred", "gt", "geometric", "fused"]
+LiftMode = Literal["depth", "ipm"]
+DynamicMode = Literal["box", "cluster", "points"]
+FlatDepthMode = Literal["depth", "ground_plane"]
+DEPTH_SOURCES: tuple[str, ...] = get_args(DepthSource)
+LIFT_MODES: tuple[str, ...] = get_args(LiftMode)
+DYNAMIC_MODES: tuple[str, ...] = get_args(DynamicMode)
+FLAT_DEPTH_MODES: tuple[str, ...] = get_args(FlatDepthMode)
+_MOVED = {"window_past": "window_past/window_future are gone: the window is the extract's windows.json "
+                         "(`skyeye extract --pseudolabel-window B,A`), one source of truth"}
+_MOVED["window_future"] = _MOVED["window_past"]
 
 
 def _range_ok(r: tuple[float, float]) -> bool:
@@ -79,18 +92,20 @@ class DynamicConfig:
 class PseudolabelConfig:
     """All knobs of the generator. Distances in metres, counts in points/frames/cells.
 
-    Window: every labelled frame from ``t0 - window_past`` to ``t0 + window_future`` (frame indices, same scene).
-    ``accumulate=False`` uses t0 alone (Table 3 "no accumulation"); ``lift="ipm"`` replaces depth by the
+    Window: the extract's ``windows.json`` (``skyeye extract --pseudolabel-window B,A``; not a setting here).
+    ``depth`` is the depth source (``pred``: depth_pred/, ``gt``: depth_gt/, ``geometric``: ground plane + stixels
+    from the FV label and the extrinsics, ``fused``: see :mod:`skyeye_core.depth.fused`). ``accumulate=False`` uses t0 alone (Table 3 "no accumulation"); ``lift="ipm"`` replaces depth by the
     flat-ground intersection (Table 3 "IPM instead of depth"); ``dynamic_mode`` is ``box`` (full method),
     ``cluster`` (DBSCAN, cluster cells without boxes) or ``points`` (no clustering, no box).
     """
 
-    # window / ablations
-    window_past: int = 5
-    window_future: int = 30
+    # depth source / ablations
+    depth: DepthSource = "geometric"
     accumulate: bool = True
-    lift: str = "depth"
-    dynamic_mode: str = "box"
+    lift: LiftMode = "depth"
+    dynamic_mode: DynamicMode = "box"
+    geometric: GeometricDepthConfig = field(default_factory=GeometricDepthConfig)
+    fused: FusedDepthConfig = field(default_factory=FusedDepthConfig)
     # lifting
     min_depth_m: float = 0.1
     max_depth_m: float = 40.0
@@ -100,7 +115,7 @@ class PseudolabelConfig:
     static_column_votes: bool = True  # static classes: one point per (x, z) column and class per frame
     ipm_camera_height_m: float | None = None  # None = height of the camera above base_link (z of T_base_cam)
     # flat classes (road, sidewalk, terrain): depth as given, or the ray's hit on the frame's fitted ground plane
-    flat_depth: str = "depth"
+    flat_depth: FlatDepthMode = "depth"
     ground_plane_range_m: float = 20.0
     # ground / height filter for flat classes
     ground_filter: bool = True
@@ -139,8 +154,8 @@ class PseudolabelConfig:
         def bad(msg: str) -> None:
             raise ValueError(msg)
 
-        if self.window_past < 0 or self.window_future < 0:
-            bad(f"window_past/window_future must be >= 0, got {self.window_past}/{self.window_future}")
+        if self.depth not in DEPTH_SOURCES:
+            bad(f"depth must be one of {DEPTH_SOURCES}, got {self.depth!r}")
         if len(self.dynamic_window) != 2 or min(self.dynamic_window) < 0:
             bad(f"dynamic_window must be (past, future) with both >= 0, got {self.dynamic_window}")
         if self.flat_depth not in FLAT_DEPTH_MODES:
@@ -198,12 +213,24 @@ def default_profile_path() -> Path:
 
 def load_pseudolabel_config(path: str | Path | None = None, overrides: dict | None = None) -> PseudolabelConfig:
     """Config from YAML (``None`` = defaults), then ``overrides`` (dict); errors name the file and key."""
+    if path is not None:
+        import yaml
+
+        try:
+            data = yaml.safe_load(Path(path).read_text()) or {}
+        except (OSError, yaml.YAMLError):
+            data = {}
+        for k in data if isinstance(data, dict) else ():
+            if k in _MOVED:
+                raise ConfigError(f"{path}: key {k!r}: {_MOVED[k]}")
     cfg = PseudolabelConfig() if path is None else load_config(PseudolabelConfig, path)
     if overrides:
         from ..config import config_to_dict
 
         d = config_to_dict(cfg)
         for k, v in overrides.items():
+            if k in _MOVED:
+                raise ConfigError(f"pseudolabel config override {k!r}: {_MOVED[k]}")
             if k not in d:
                 raise ConfigError(f"pseudolabel config override: unknown key {k!r}")
             d[k] = v

@@ -1,9 +1,9 @@
-"""One window -> one pseudolabel (skyeye-reference.md section 7.2), and the directory-level entry point.
+"""One window -> one pseudolabel (skyeye-reference.md section 7.2).
 
 :func:`pseudolabel_window` is pure: the t0 FV label, the window's lifted clouds (:class:`FrameCloud`, one per
 source frame, each in its own camera frame) and their poses relative to t0 in, a ``(Z, X)`` uint8 BEV map in the
-tensor view out (BEV ids, 255 = no label). :func:`pseudolabel` runs it over an extract directory
-(:mod:`skyeye_core.pseudolabels.runner`).
+tensor view out (BEV ids, 255 = no label). :func:`skyeye_core.pseudolabels.runner.pseudolabel` runs it over an
+extract directory (the runner imports this module, never the other way round).
 """
 
 from __future__ import annotations
@@ -26,7 +26,7 @@ from .ellipse import fit_ellipse_ransac
 from .instances import cluster_points, voxel_representatives
 from .merge import DYNAMIC_PAINT_ORDER, merge_layers, paint_point_cells
 
-__all__ = ["WindowResult", "pseudolabel_window", "lift_frame", "FrameCloudCache", "pseudolabel"]
+__all__ = ["WindowResult", "pseudolabel_window", "lift_frame", "FrameCloudCache"]
 
 
 @dataclass(frozen=True)
@@ -239,9 +239,3 @@ def pseudolabel_window(
                         "instances_boxes": t4 - t3, "merge": t5 - t4, "window": t5 - t_start}
     return WindowResult(out, tuple(boxes), stats)
 
-
-def pseudolabel(extract_dir, depth: str = "pred", config=None, workers: int = 1, shard=None, **kwargs) -> dict:
-    """Pseudolabels for every labelled frame of an extract; returns the report (see :mod:`.runner`)."""
-    from .runner import run_pseudolabel
-
-    return run_pseudolabel(extract_dir, depth=depth, config=config, workers=workers, shard=shard, **kwargs)

@@ -1,10 +1,13 @@
 """``skyeye pseudolabel``: pseudolabels for every labelled frame of an extract directory, plus ``report.json``.
 
-* Targets: every labelled frame that has depth of the chosen kind (``pred``: ``depth_pred/``, ``gt``:
-  ``depth_gt/``; not needed for ``lift: ipm``). Windows: the labelled frames of the same scene from
-  ``t0 - window_past`` to ``t0 + window_future`` that have depth (``skyeye_core.data.windows.build_windows``).
-  Frames without depth are skipped (no pseudolabel, no points for their neighbours), counted and named in the
-  report with the command that makes the depth.
+* Depth source (``cfg.depth``, ``--depth``): ``pred`` = ``depth_pred/``, ``gt`` = ``depth_gt/``, ``geometric`` =
+  ground plane + stixels from the FV label and ``T_base_cam`` (:mod:`skyeye_core.depth.geometric`, computed here,
+  nothing read), ``fused`` = ``depth_pred/`` checked against the geometry (:mod:`skyeye_core.depth.fused`).
+  ``lift: ipm`` needs no depth (a ``--depth`` given with it is ignored, with a warning).
+* Targets: every labelled frame that has depth of the chosen kind. Windows: the extract's ``windows.json``
+  (``skyeye extract --pseudolabel-window B,A``: the one place the window is set), restricted to the frames that
+  have depth. Frames without depth are skipped (no pseudolabel, no points for their neighbours), counted and
+  named in the report with the command that makes the depth.
 * Outputs in ``OUT`` (default ``DIR/pseudolabels``): ``NNNNNN.png`` (BEV ids in the picture view, 255 = no label,
   at the extract's GridSpec), ``vis/NNNNNN.png`` every ``vis_every``-th target, ``params.json`` and
   ``report.json`` (``report.shard-i-of-n.json`` for a shard). Each file is written atomically. A rerun with the
@@ -17,6 +20,7 @@
 from __future__ import annotations
 
 import json
+import sys
 import time
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
@@ -26,26 +30,29 @@ from pathlib import Path
 import numpy as np
 
 from ..classes import BEV_CLASSES
-from ..config import config_from_dict, config_to_dict
+from ..config import config_from_dict, config_to_dict, replace_config
 from ..data.extract import Extract
 from ..data.files import atomic_write_json, read_label_png, write_label_png
 from ..data.merge import parse_shard, shard_range
-from ..data.windows import WindowConfig, build_windows
 from ..errors import InputError
 from ..evaluate.confusion import ConfusionMeter, confusion_matrix
 from ..geometry import bev_fov_mask, picture_to_tensor, tensor_to_picture
 from .accumulate import T_cam0_cami, levelled_T_grid_cam
-from .config import PseudolabelConfig, load_pseudolabel_config
+from ..depth.fused import fuse_depth
+from ..depth.geometric import check_extrinsics, geometric_depth
+from .config import DEPTH_SOURCES, PseudolabelConfig, load_pseudolabel_config
 from .ipm import ipm_depth_map
 from .pipeline import FrameCloudCache, lift_frame, pseudolabel_window
 from .report import build_report, side_by_side, summarise_seconds, write_report, write_side_by_side
 
-__all__ = ["run_pseudolabel", "plan_targets", "DEPTH_KINDS"]
+__all__ = ["pseudolabel", "run_pseudolabel", "plan_targets", "DEPTH_KINDS"]
 
-DEPTH_KINDS = ("pred", "gt")
+DEPTH_KINDS = DEPTH_SOURCES
 _HINT = {
-    "pred": "run `skyeye predict-depth {dir}` to write depth_pred/ (or use --depth gt where depth_gt/ exists)",
-    "gt": "depth_gt/ comes from the bag's depth topic at extraction (skyeye extract); use --depth pred otherwise",
+    "pred": "run `skyeye predict-depth {dir}` to write depth_pred/ (or use --depth geometric, which needs none)",
+    "fused": "run `skyeye predict-depth {dir}` to write depth_pred/ (or use --depth geometric, which needs none)",
+    "gt": "depth_gt/ comes from the bag's depth topic at extraction (skyeye extract); use --depth geometric otherwise",
+    "geometric": "geometric depth needs only the FV label",
 }
 
 
@@ -63,6 +70,8 @@ class _Job:
 def _has_depth(ex: Extract, depth: str, i: int) -> bool:
     if depth == "gt":
         return bool(ex.frames[i].has.get("depth_gt")) and ex.path("depth_gt", i).is_file()
+    if depth == "geometric":
+        return True
     return ex.path("depth_pred", i).is_file()
 
 
@@ -72,9 +81,7 @@ def plan_targets(ex: Extract, cfg: PseudolabelConfig, depth: str) -> tuple[list[
     if not labelled.any():
         raise InputError(f"{ex.root}: no frame has an FV label (fv_semantic/); pseudolabels lift FV labels, so the bag "
                          "needs a semantic topic (see msg_configs/ topic maps) when it is extracted")
-    scene = np.array([f.scene for f in ex.frames])
-    wcfg = WindowConfig(pseudolabel_before=cfg.window_past, pseudolabel_after=cfg.window_future)
-    windows = build_windows(scene, labelled, wcfg)
+    windows = [w for w in ex.windows if 0 <= w.t0 < len(labelled) and labelled[w.t0]]
     if cfg.lift == "ipm":
         ok = labelled.copy()
     else:
@@ -86,12 +93,13 @@ def plan_targets(ex: Extract, cfg: PseudolabelConfig, depth: str) -> tuple[list[
     for w in windows:
         if not ok[w.t0]:
             continue
-        src = tuple(i for i in w.pseudolabel if ok[i]) if cfg.accumulate else (w.t0,)
+        src = tuple(i for i in w.pseudolabel if 0 <= i < len(ok) and ok[i]) if cfg.accumulate else (w.t0,)
         targets.append((w.t0, src))
     return targets, missing, int(labelled.sum())
 
 
 def _read_depth(ex: Extract, depth: str, i: int, shape: tuple[int, int]) -> np.ndarray:
+    """Stored depth (H, W) of frame i: ``gt`` = depth_gt/, else depth_pred/."""
     d = ex.depth_gt(i) if depth == "gt" else ex.depth_pred(i)
     kind = "depth_gt" if depth == "gt" else "depth_pred"
     if d is None:
@@ -127,11 +135,20 @@ def _run_job(job: _Job, on_done=None) -> list[dict]:
             labels[i] = lab
         return labels[i]
 
-    def load(i: int):
-        d = ipm if ipm is not None else _read_depth(ex, job.depth, i, (h, w))
-        return lift_frame(fv(i), d, ex.K_of(i), grid, cfg)
+    def depth_of(i: int) -> np.ndarray:
+        if ipm is not None:
+            return ipm
+        if job.depth in ("pred", "gt"):
+            return _read_depth(ex, job.depth, i, (h, w))
+        geo = geometric_depth(fv(i), ex.K_of(i), ex.T_base_cam, cfg.geometric)
+        if job.depth == "geometric":
+            return geo
+        return fuse_depth(geo, _read_depth(ex, "pred", i, (h, w)), fv(i), cfg.fused)
 
-    cache = FrameCloudCache(load, capacity=cfg.window_past + cfg.window_future + 2)
+    def load(i: int):
+        return lift_frame(fv(i), depth_of(i), ex.K_of(i), grid, cfg)
+
+    cache = FrameCloudCache(load, capacity=max((len(s) for _, s in job.targets), default=1) + 2)
     vis = set(job.vis)
     results = []
     for t0, sources in job.targets:
@@ -150,7 +167,7 @@ def _run_job(job: _Job, on_done=None) -> list[dict]:
                 Ts.append(T_cam0_cami(T0, ex.frames[i].T_odom_cam))
             depth0 = None
             if cfg.dynamic_consistency and (cfg.depth_consistency_rel is not None or cfg.free_space_check):
-                depth0 = ipm if ipm is not None else _read_depth(ex, job.depth, t0, (h, w))
+                depth0 = depth_of(t0)
             T_grid_cam = levelled_T_grid_cam(T0) if cfg.level_grid else None
             k0 = sources.index(t0)
             r = pseudolabel_window(fv(t0), ex.K_of(t0), grid, cfg, clouds, Ts, depth0_m=depth0, T_grid_cam=T_grid_cam,
@@ -183,7 +200,7 @@ def _chunks(items: list, k: int) -> list[list]:
 def run_pseudolabel(
     extract_dir: str | Path,
     *,
-    depth: str = "pred",
+    depth: str | None = None,
     config: PseudolabelConfig | str | Path | None = None,
     workers: int = 1,
     shard: tuple[int, int] | str | None = None,
@@ -195,7 +212,7 @@ def run_pseudolabel(
 
     Args:
         extract_dir: the extract directory (``skyeye extract``).
-        depth: ``"pred"`` (depth_pred/) or ``"gt"`` (depth_gt/).
+        depth: ``pred`` | ``gt`` | ``geometric`` | ``fused``; None = the config's ``depth``.
         config: a :class:`PseudolabelConfig`, a YAML path, or None for the defaults.
         workers: processes (contiguous blocks of targets).
         shard: ``(i, n)`` or ``"i/n"``: only block i of n of the targets.
@@ -204,20 +221,29 @@ def run_pseudolabel(
         progress: show a progress bar.
     """
     t_start = time.perf_counter()
-    if depth not in DEPTH_KINDS:
+    if depth is not None and depth not in DEPTH_KINDS:
         raise InputError(f"--depth {depth!r}: expected one of {DEPTH_KINDS}")
     cfg = config if isinstance(config, PseudolabelConfig) else load_pseudolabel_config(config)
+    if depth is not None and cfg.lift == "ipm":
+        print(f"warning: --depth {depth} is ignored: the config's lift: ipm uses no depth", file=sys.stderr)
+    if depth is not None and depth != cfg.depth:
+        cfg = replace_config(cfg, {"depth": depth})
+    depth = cfg.depth
     si, sn = parse_shard(shard) if isinstance(shard, str) else (shard or (0, 1))
     if not 0 <= si < sn:
         raise InputError(f"shard {si}/{sn}: expected 0 <= i < n")
     if int(workers) < 1:
         raise InputError(f"--workers {workers}: expected >= 1")
     ex = Extract(extract_dir)
+    if cfg.lift != "ipm" and depth in ("geometric", "fused"):
+        check_extrinsics(ex.T_base_cam, f"{ex.root / 'manifest.json'}: T_base_cam")
     targets_all, missing, n_labelled = plan_targets(ex, cfg, depth)
     targets = [targets_all[j] for j in shard_range(len(targets_all), si, sn)]
     vis = tuple(t for k, (t, _) in enumerate(targets_all) if cfg.vis_every and k % cfg.vis_every == 0)
     out = Path(out_dir) if out_dir is not None else ex.root / "pseudolabels"
-    params = {"depth": "ipm" if cfg.lift == "ipm" else depth, "config": config_to_dict(cfg), "grid": ex.grid.to_dict(),
+    params = {"depth": "ipm" if cfg.lift == "ipm" else depth, "windows": {
+        "source": "windows.json", "pseudolabel_before": ex.window_config.pseudolabel_before,
+        "pseudolabel_after": ex.window_config.pseudolabel_after}, "config": config_to_dict(cfg), "grid": ex.grid.to_dict(),
               "extract_fingerprint": ex.manifest.get("fingerprint")}
     ppath = out / "params.json"
     resume = False
@@ -297,5 +323,12 @@ def _report(results, missing, n_labelled, n_targets_all, shard, params, ex, dept
         "cloud_bytes_max": max((r["cloud_bytes"] for r in fresh), default=0),
         "frame_cache_bytes_max": max((r["cache_bytes"] for r in fresh), default=0),
     }
-    return build_report(meter=meter, evaluated=evaluated, frames=frames, timing=timing, memory=memory, params=params)
+    report = build_report(meter=meter, evaluated=evaluated, frames=frames, timing=timing, memory=memory, params=params)
+    report["depth_source"] = params["depth"]
+    return report
+
+
+def pseudolabel(extract_dir, depth: str | None = None, config=None, workers: int = 1, shard=None, **kwargs) -> dict:
+    """Pseudolabels for every labelled frame of an extract; returns the report (see :func:`run_pseudolabel`)."""
+    return run_pseudolabel(extract_dir, depth=depth, config=config, workers=workers, shard=shard, **kwargs)
 

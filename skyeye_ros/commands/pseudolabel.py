@@ -1,4 +1,4 @@
-"""``skyeye pseudolabel DIR [--depth pred|gt] [--config YAML] [--workers K] [--shard i/n]``: BEV pseudolabels."""
+"""``skyeye pseudolabel DIR [--depth pred|gt|geometric|fused] [--config YAML] [--workers K] [--shard i/n]``."""
 
 from __future__ import annotations
 
@@ -8,9 +8,16 @@ HELP = ("lift FV labels with depth over a window of frames into BEV pseudolabels
 
 
 def add_arguments(parser) -> None:
-    parser.add_argument("extract", metavar="DIR", help="extract directory (skyeye extract)")
-    parser.add_argument("--depth", choices=("pred", "gt"), default="pred",
-                        help="depth source: pred = depth_pred/ (skyeye predict-depth), gt = depth_gt/ (default pred)")
+    from skyeye_core.pseudolabels.config import DEPTH_SOURCES, PseudolabelConfig
+
+    default = PseudolabelConfig().depth
+    parser.add_argument("extract", metavar="DIR", help="extract directory (skyeye extract; its windows.json sets the "
+                        "window: skyeye extract --pseudolabel-window B,A)")
+    parser.add_argument("--depth", choices=DEPTH_SOURCES, default=None,
+                        help="depth source: pred = depth_pred/ (skyeye predict-depth), gt = depth_gt/, geometric = "
+                             "ground plane + stixels from the FV label and /tf_static extrinsics (no network), "
+                             "fused = network where it agrees with the geometry, geometry elsewhere "
+                             f"(default: the config's depth, {default!r} in the shipped profile)")
     parser.add_argument("--config", metavar="YAML", default=None,
                         help="pseudolabel parameters (default skyeye_core/profiles/pseudolabels.yaml values)")
     parser.add_argument("--workers", type=int, default=1, metavar="K", help="worker processes (default 1)")
@@ -24,8 +31,8 @@ def add_arguments(parser) -> None:
 def format_summary(report: dict) -> str:
     """A few lines for the terminal."""
     q, f, t = report["quality"], report["frames"], report["timing"]
-    lines = [f"pseudolabels: {f['written']} written, {f['resumed']} resumed, {f['skipped_missing_depth']} skipped "
-             f"(no depth) -> {report['path']}"]
+    lines = [f"pseudolabels ({report.get('depth_source', '?')} depth): {f['written']} written, {f['resumed']} "
+             f"resumed, {f['skipped_missing_depth']} skipped (no depth) -> {report['path']}"]
     if f.get("missing_depth_hint"):
         lines.append("  " + f["missing_depth_hint"])
     if q["evaluated_frames"]:
@@ -41,7 +48,7 @@ def format_summary(report: dict) -> str:
 
 
 def run(args) -> int:
-    from skyeye_core.pseudolabels.pipeline import pseudolabel
+    from skyeye_core.pseudolabels.runner import pseudolabel
 
     report = pseudolabel(args.extract, depth=args.depth, config=args.config, workers=args.workers, shard=args.shard,
                          out_dir=args.out, overwrite=args.overwrite, progress=not args.quiet)

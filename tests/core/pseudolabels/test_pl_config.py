@@ -9,14 +9,14 @@ from skyeye_core.pseudolabels.config import PseudolabelConfig, default_profile_p
 def test_shipped_profile_spells_out_the_defaults():
     assert load_pseudolabel_config(default_profile_path()) == PseudolabelConfig()
     cfg = PseudolabelConfig()
-    assert (cfg.window_past, cfg.window_future, cfg.max_depth_m) == (5, 30, 40.0)
+    assert (cfg.depth, cfg.max_depth_m, cfg.geometric.raised_height_m) == ("geometric", 40.0, 0.15)
     assert cfg.dynamic.person.eps_m == 0.3 and cfg.dynamic.car.length_m == (3.5, 5.5)
 
 
 def test_unknown_key_is_an_error_naming_the_file(tmp_path):
     p = tmp_path / "pl.yaml"
-    p.write_text("window_past: 5\nwindow_futur: 30\n")
-    with pytest.raises(ConfigError, match=r"pl.yaml.*window_futur"):
+    p.write_text("max_depth_m: 30\nmax_dpth_m: 30\n")
+    with pytest.raises(ConfigError, match=r"pl.yaml.*max_dpth_m"):
         load_pseudolabel_config(p)
     p.write_text("dynamic:\n  car: {eps: 0.5}\n")
     with pytest.raises(ConfigError, match="eps"):
@@ -36,7 +36,9 @@ def test_unknown_key_is_an_error_naming_the_file(tmp_path):
         "dynamic:\n  car: {length_m: [5.5, 3.5]}",
         "dynamic:\n  person: {eps_m: 0}",
         "voxel_m: 0",
-        "window_past: -1",
+        "depth: lidar",
+        "geometric: {raised_height_m: -0.1}",
+        "fused: {agree_rel: -1}",
         "ground_tolerance_m: .nan",
     ],
 )
@@ -45,6 +47,15 @@ def test_impossible_values_are_rejected(tmp_path, yaml_text):
     p.write_text(yaml_text + "\n")
     with pytest.raises(ConfigError):
         load_pseudolabel_config(p)
+
+
+def test_the_window_is_not_a_pseudolabel_setting(tmp_path):
+    p = tmp_path / "pl.yaml"
+    p.write_text("window_past: 2\n")
+    with pytest.raises(ConfigError, match="pseudolabel-window"):
+        load_pseudolabel_config(p)
+    with pytest.raises(ConfigError, match="windows.json"):
+        load_pseudolabel_config(None, {"window_future": 3})
 
 
 def test_overrides():

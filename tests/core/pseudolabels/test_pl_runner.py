@@ -12,7 +12,7 @@ from skyeye_core.data import Extract
 from skyeye_core.data.files import read_label_png
 from skyeye_core.errors import InputError
 from skyeye_core.geometry import LITE_GRID
-from skyeye_core.pseudolabels.pipeline import pseudolabel
+from skyeye_core.pseudolabels.runner import pseudolabel
 from skyeye_ros.cli import main as cli_main
 
 

@@ -15,7 +15,7 @@ from skyeye_core.data import Extract
 from skyeye_core.data.files import read_label_png
 from skyeye_core.geometry import PAPER_GRID, inv_T, transform_points
 from skyeye_core.pseudolabels.accumulate import levelled_T_grid_cam
-from skyeye_core.pseudolabels.pipeline import pseudolabel
+from skyeye_core.pseudolabels.runner import pseudolabel
 from skyeye_core.sim import SMALL_TOWN, generate_world
 
 SEED, FRAMES, T0 = 3, 20, 4  # a street with cars parked on both sides

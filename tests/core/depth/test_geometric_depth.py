@@ -1,0 +1,128 @@
+"""Geometric depth (ground plane + stixels) and the fused rule: known answers from camera height and pitch."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from skyeye_core.classes import FV_CLASSES
+from skyeye_core.depth.fused import FusedDepthConfig, fuse_depth
+from skyeye_core.depth.geometric import GeometricDepthConfig, geometric_depth
+from skyeye_core.errors import InputError
+from skyeye_core.geometry import make_K
+from skyeye_core.sim import make_T_base_cam
+
+ROAD, SIDEWALK, SKY, CAR, BUILDING = (FV_CLASSES.index(n) for n in ("road", "sidewalk", "sky", "car", "building"))
+W, H = 160, 64
+K = make_K(100.0, 100.0, 80.0, 24.0)
+CAM_H = 1.55
+
+
+def _scene(horizon_row: int) -> np.ndarray:
+    lab = np.full((H, W), SKY, np.uint8)
+    lab[horizon_row:] = ROAD
+    return lab
+
+
+@pytest.mark.parametrize("pitch_deg", [0.0, 5.0])
+def test_road_gets_the_exact_plane_depth(pitch_deg):
+    T = make_T_base_cam(pitch_deg, CAM_H, 1.2)
+    lab = _scene(30)
+    d = geometric_depth(lab, K, T, GeometricDepthConfig(raised_height_m=0.0))
+    th = math.radians(pitch_deg)
+    for v, u in [(30, 80), (45, 10), (63, 150)]:
+        x, y = (u - 80.0) / 100.0, (v - 24.0) / 100.0
+        # a point d * (x, y, 1) drops d * (y cos th + sin th) below the camera: the ground when that equals CAM_H
+        expected = CAM_H / (y * math.cos(th) + math.sin(th))
+        assert d[v, u] == pytest.approx(expected, rel=1e-5)
+    assert (d[:30] == 0).all()  # sky: no depth
+
+
+def test_sidewalk_sits_on_the_curb_height():
+    T = make_T_base_cam(0.0, CAM_H, 1.2)
+    lab = _scene(30)
+    lab[:, :40] = np.where(lab[:, :40] == ROAD, SIDEWALK, lab[:, :40])
+    d = geometric_depth(lab, K, T, GeometricDepthConfig(raised_height_m=0.15))
+    y = (50 - 24.0) / 100.0
+    assert d[50, 10] == pytest.approx((CAM_H - 0.15) / y, rel=1e-5)
+    assert d[50, 100] == pytest.approx(CAM_H / y, rel=1e-5)
+
+
+def test_box_on_the_road_gets_its_ground_contact_depth_and_a_facade_on_it_none():
+    T = make_T_base_cam(0.0, CAM_H, 1.2)
+    lab = _scene(30)
+    lab[20:40, 60:90] = CAR  # the car stands on the road at row 40 (its lowest row is 39)
+    lab[5:20, 60:70] = BUILDING  # a facade seen above the car: it stands on the car, not on the ground
+    d = geometric_depth(lab, K, T)
+    contact = CAM_H / ((39.5 - 24.0) / 100.0)  # the ray through the car/road boundary v = 39.5
+    assert np.allclose(d[20:40, 60:90], contact, rtol=1e-5)
+    assert (d[5:20, 60:70] == 0).all()
+    assert d[40, 70] == pytest.approx(CAM_H / 0.16, rel=1e-5)  # the road right under it
+
+
+def test_box_contact_through_a_thin_unlabelled_gap_and_not_through_a_wide_one():
+    T = make_T_base_cam(0.0, CAM_H, 1.2)
+    lab = _scene(30)
+    lab[20:38, 60:70] = CAR
+    lab[38:40, 60:70] = 255  # 2 unlabelled rows between car and road
+    lab[20:35, 100:110] = CAR
+    lab[35:40, 100:110] = 255  # 5 rows
+    d = geometric_depth(lab, K, T, GeometricDepthConfig(contact_gap_px=2))
+    assert np.allclose(d[20:38, 60:70], CAM_H / 0.155, rtol=1e-5)
+    assert (d[20:35, 100:110] == 0).all() and (d[35:40, 100:110] == 0).all()
+
+
+def test_pitched_camera_box_depth_is_the_vertical_plane_through_the_contact():
+    pitch = 4.0
+    T = make_T_base_cam(pitch, CAM_H, 1.2)
+    lab = _scene(20)
+    lab[10:40, 60:90] = CAR
+    d = geometric_depth(lab, K, T)
+    th = math.radians(pitch)
+    y = (39.5 - 24.0) / 100.0
+    dc = CAM_H / (y * math.cos(th) + math.sin(th))
+    # contact point (camera) and its horizontal distance: every car pixel of that column lies at that distance
+    P = np.array([0.0, y * dc, dc])
+    fwd_dist = P[2] * math.cos(th) - P[1] * math.sin(th)
+    for v in (10, 25, 39):
+        yv = (v - 24.0) / 100.0
+        dv = d[v, 80]
+        assert dv * math.cos(th) - yv * dv * math.sin(th) == pytest.approx(fwd_dist, rel=1e-5)
+
+
+def test_horizon_below_the_image_is_a_clear_error_and_above_it_works():
+    lab = _scene(0)
+    with pytest.raises(InputError, match="horizon below the image"):
+        geometric_depth(lab, K, make_T_base_cam(-40.0, CAM_H, 1.2))  # looking up: nothing is ground
+    d = geometric_depth(lab, K, make_T_base_cam(40.0, CAM_H, 1.2))  # looking down: all ground
+    assert (d > 0).all()
+
+
+def test_missing_or_implausible_extrinsics_name_what_is_needed():
+    lab = _scene(30)
+    with pytest.raises(InputError, match="tf_static"):
+        geometric_depth(lab, K, None)
+    with pytest.raises(InputError, match="T-base-cam"):
+        geometric_depth(lab, K, np.eye(4))  # camera on the ground
+
+
+def test_fused_picks_the_geometry_where_the_network_is_perturbed():
+    T = make_T_base_cam(0.0, CAM_H, 1.2)
+    lab = _scene(30)
+    lab[20:40, 60:90] = CAR
+    lab[5:20, 60:70] = BUILDING
+    geo = geometric_depth(lab, K, T)
+    net = geo * 1.03  # agrees within the tolerance everywhere ...
+    net[:5] = 50.0  # sky
+    net[5:20, 60:70] = 30.0  # geometry has nothing here
+    net[45:50, :] *= 1.6  # ... but here: perturbed by 60 %
+    cfg = FusedDepthConfig(agree_rel=0.15)
+    f = fuse_depth(geo, net, lab, cfg)
+    assert np.allclose(f[45:50], geo[45:50])  # disagreement: geometry
+    assert np.allclose(f[50:], net[50:])  # agreement: the network
+    assert np.allclose(f[5:20, 60:70], 30.0)  # no geometry: the network (a vertical class)
+    assert (f[:5] == 0).all()  # sky: none
+    f2 = fuse_depth(geo, net, lab, FusedDepthConfig(agree_rel=0.15, fill_vertical=False))
+    assert (f2[5:20, 60:70] == 0).all()
