@@ -75,11 +75,9 @@ def evaluate(model, extract_dirs, baseline: str | None = None, *, every: int = 1
     total_ipm = BevMetrics()
     per_extract = []
     n_all = sum(len(f) for _, f in plans)
-    bar = None
-    if progress:
-        from tqdm import tqdm
+    from ..progress import progress as progress_bar
 
-        bar = tqdm(total=n_all, desc="evaluate", unit="frame", dynamic_ncols=True)
+    bar = progress_bar(total=n_all, desc="evaluate", unit="frame", enabled=progress)
     t0 = time.perf_counter()
     t_model = 0.0
     try:
@@ -100,8 +98,7 @@ def evaluate(model, extract_dirs, baseline: str | None = None, *, every: int = 1
                     fv = ex.fv_semantic(i)
                     b = np.full(gt.shape, 255, np.uint8) if fv is None else ipm_bev(fv, K, ex.T_base_cam, ex.grid)
                     m_ipm.update(b, gt)
-                if bar is not None:
-                    bar.update(1)
+                bar.update(1)
             total.merge(m)
             total_ipm.merge(m_ipm)
             per_extract.append({
@@ -110,8 +107,7 @@ def evaluate(model, extract_dirs, baseline: str | None = None, *, every: int = 1
                 "baselines": {"ipm": m_ipm.result()} if baseline else {},
             })
     finally:
-        if bar is not None:
-            bar.close()
+        bar.close()
     wall = time.perf_counter() - t0
     out: dict = {
         "model": None if pred is None else {

@@ -142,12 +142,11 @@ def test_checkpoint_is_loaded_resized_and_scored(tiny, tmp_path):
 
     from skyeye_core.model.checkpoint import save_checkpoint
     from skyeye_core.model.config import load_profile
-    from skyeye_core.model.skyeye import SkyEyeNet, calibrate_batchnorm
+    from skyeye_core.model.skyeye import SkyEyeNet
 
     torch.manual_seed(0)
     cfg = dataclasses.replace(load_profile("lite"), image_wh=(128, 64), grid=GRID)
     net = SkyEyeNet(cfg)
-    calibrate_batchnorm(net, torch.rand(2, 3, 64, 128), torch.tensor(K * [[1.28], [0.8], [1]], dtype=torch.float32).expand(2, 3, 3))
     ckpt = save_checkpoint(tmp_path / "run" / "last.pt", net)
     res = evaluate(ckpt, tiny, max_frames=2)
     assert res["model"]["name"] == "run" and res["model"]["image_wh"] == [128, 64]
