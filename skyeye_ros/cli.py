@@ -33,6 +33,7 @@ __all__ = ["COMMANDS", "main", "build_parser", "command_modules"]
 COMMANDS: tuple[str, ...] = (
     "info",
     "simulate",
+    "kitti360_to_bag",
     "extract",
     "train_depth",
     "predict_depth",
