@@ -42,6 +42,7 @@ COMMANDS: tuple[str, ...] = (
     "model_report",
     "export",
     "evaluate",
+    "replay",
     "demo",
 )
 
