@@ -3,11 +3,17 @@
 Messages are deserialised with the definitions embedded in the bag; the Jazzy typestore is the
 fallback for bags without them (Humble-era sqlite3). ``log_ns`` is the bag's receive time: use
 :func:`header_stamp_ns` for the acquisition time (DESIGN.md section 4).
+
+A bag with a topic whose embedded definition rosbags cannot parse (for example the service-event
+topics of newer rosbag2 recordings, which store the raw ``.srv`` text) is opened without those
+topics: :attr:`BagReader.skipped_topics` names each with rosbags' message. Only when no topic
+parses does opening fail, with an error naming the file and rosbags' message.
 """
 
 from __future__ import annotations
 
 import heapq
+import re
 from collections.abc import Iterable, Iterator, Sequence
 from pathlib import Path
 from typing import NamedTuple
@@ -17,7 +23,7 @@ from skyeye_core.errors import InputError
 from ..convert import stamp_to_ns
 from .typestore import typestore
 
-__all__ = ["BagReader", "TopicInfo", "header_stamp_ns", "resolve_bag_path"]
+__all__ = ["BagReader", "TopicInfo", "SkippedTopic", "header_stamp_ns", "resolve_bag_path"]
 
 _EXPECTED = "expected a rosbag2 directory (with metadata.yaml), a .mcap/.db3 file or a ROS 1 .bag"
 
@@ -27,6 +33,14 @@ class TopicInfo(NamedTuple):
 
     msgtype: str
     count: int
+
+
+class SkippedTopic(NamedTuple):
+    """A topic left out because rosbags cannot parse its embedded definition (``reason``: its message)."""
+
+    msgtype: str
+    count: int
+    reason: str
 
 
 def header_stamp_ns(msg) -> int:
@@ -58,9 +72,66 @@ def resolve_bag_path(path: str | Path) -> Path:
     raise InputError(f"{p}: not a bag file (suffix {p.suffix or 'none'!r}); {_EXPECTED}")
 
 
+def _one_line(err: BaseException, limit: int = 240) -> str:
+    """``err``'s whole message folded onto one line (rosbags' messages span several), shortened."""
+    text = re.sub(r"={4,}", "===", " ".join(str(err).replace("\\n", " ").split())) or type(err).__name__
+    return text if len(text) <= limit else text[: limit - 3] + "..."
+
+
 def _open_error(path: Path, err: BaseException) -> InputError:
-    msg = str(err).splitlines()[0] if str(err) else type(err).__name__
-    return InputError(f"{path}: not a readable bag ({msg}); {_EXPECTED}")
+    return InputError(f"{path}: not a readable bag (rosbags: {_one_line(err)}); {_EXPECTED}")
+
+
+def _connection_types(conn) -> dict:
+    """The message types an embedded definition declares (raises what rosbags' parser raises)."""
+    from rosbags.interfaces import MessageDefinitionFormat
+    from rosbags.typesys import get_types_from_idl, get_types_from_msg
+
+    fmt, text = conn.msgdef.format, conn.msgdef.data
+    if fmt == MessageDefinitionFormat.MSG:
+        return get_types_from_msg(text, conn.msgtype)
+    if fmt == MessageDefinitionFormat.IDL:
+        sep = "=" * 80 + "\n"
+        parts = [p.split("\n", 1)[1] for p in text.split(sep)[1:]] if text.startswith(f"{sep}IDL: ") else [text]
+        types: dict = {}
+        for idl in parts:
+            types.update(get_types_from_idl(idl))
+        return types
+    return {}
+
+
+def _lenient_reader_class():
+    """An AnyReader that leaves out the connections whose definition does not parse."""
+    from rosbags.highlevel import AnyReader
+    from rosbags.interfaces import MessageDefinitionFormat
+    from rosbags.typesys import Stores, get_typestore
+
+    class LenientAnyReader(AnyReader):
+        skipped: dict[str, SkippedTopic]
+
+        def _open(self) -> None:
+            for reader in self.readers:
+                self.stack.enter_context(reader)
+            self.skipped = {}
+            types: dict = {}
+            kept = []
+            for conn in (c for r in self.readers for c in r.connections):
+                try:
+                    types.update(_connection_types(conn))
+                except Exception as err:  # rosbags' parser raises TypesysError and assorted others
+                    old = self.skipped.get(conn.topic)
+                    n = int(conn.msgcount) + (old.count if old else 0)
+                    self.skipped[conn.topic] = SkippedTopic(conn.msgtype, n, old.reason if old else _one_line(err))
+                    continue
+                kept.append(conn)
+            if not any(c.msgdef.format != MessageDefinitionFormat.NONE for c in kept) and self.default_typestore:
+                types.update(self.default_typestore.fielddefs)
+            store = get_typestore(Stores.EMPTY)
+            store.register(types)
+            self.connections = kept
+            self.typestore = store
+
+    return LenientAnyReader
 
 
 class BagReader:
@@ -71,7 +142,8 @@ class BagReader:
             files, or ROS 1 ``.bag`` files (ROS 1 and ROS 2 bags cannot be mixed).
 
     Attributes (while open): ``topics`` dict[name, TopicInfo], ``start_ns``, ``end_ns``,
-    ``duration_s``, ``paths``.
+    ``duration_s``, ``paths``, ``skipped_topics`` dict[name, SkippedTopic] (topics whose
+    definition rosbags cannot parse; empty for an ordinary bag).
     """
 
     def __init__(self, paths: str | Path | Sequence[str | Path]) -> None:
@@ -87,6 +159,7 @@ class BagReader:
         self._any = None
         self._owner_path: dict[int, Path] = {}
         self._topic_infos: dict[str, TopicInfo] = {}
+        self.skipped_topics: dict[str, SkippedTopic] = {}
 
     # ---- open / close -----------------------------------------------------------------
     def __enter__(self) -> BagReader:
@@ -97,7 +170,8 @@ class BagReader:
             self._any.open()
         except Exception as err:  # rosbags raises several unrelated types (AnyReaderError, OSError, ...)
             self._any = None
-            raise _open_error(self._culprit(err), err) from None
+            if not self._open_lenient():
+                raise _open_error(self._culprit(err), err) from None
         self._owner_path = {id(r): p for r, p in zip(self._any.readers, self.paths)}
         try:
             self._topic_infos = self._topics()
@@ -105,6 +179,20 @@ class BagReader:
             self.close()
             raise
         return self
+
+    def _open_lenient(self) -> bool:
+        """Open leaving out topics whose definition does not parse; False when that does not help."""
+        try:
+            any_ = _lenient_reader_class()(self._resolved, default_typestore=typestore())
+            any_.open()
+        except Exception:
+            return False
+        if not any_.skipped or not any_.connections:
+            any_.close()
+            return False
+        self._any = any_
+        self.skipped_topics = dict(sorted(any_.skipped.items()))
+        return True
 
     def _culprit(self, err: BaseException) -> Path:
         """The path that fails to open alone (for the error message)."""

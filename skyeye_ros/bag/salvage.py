@@ -3,8 +3,10 @@
 rosbags refuses an MCAP file without its footer/summary. :class:`SalvageReader` scans the
 records from the start instead (schemas, channels, chunks, messages) and stops at the first
 damage: a truncated record, a chunk that does not decompress or fails its CRC. Everything
-before the damage is served, with the same interface :mod:`skyeye_ros.extract` uses on a
-:class:`skyeye_ros.bag.BagReader` (``topics``, ``raw_messages``, ``deserialize``).
+before the damage is served, with the interface of :class:`skyeye_ros.bag.BagReader` that
+``skyeye info`` and ``skyeye extract`` use (``topics``, ``raw_messages``, ``deserialize``,
+``start_ns``, ``end_ns``, ``duration_s``, ``message_count``, ``paths``, ``skipped_topics``).
+:func:`open_bag` opens a bag either way.
 """
 
 from __future__ import annotations
@@ -18,7 +20,8 @@ from pathlib import Path
 
 from skyeye_core.errors import InputError
 
-from ..bag import TopicInfo, typestore
+from .reader import BagReader, TopicInfo
+from .typestore import typestore
 
 __all__ = ["MCAP_MAGIC", "SalvageReader", "mcap_files", "is_salvageable", "open_bag"]
 
@@ -101,18 +104,34 @@ class SalvageReader:
     Attributes:
         topics: ``{name: TopicInfo(msgtype, count)}`` of the readable part.
         damage: one line describing where reading stopped, or None when the scan reached the end.
+        start_ns, end_ns: log time of the first and just after the last readable message (0 if none).
     """
 
-    def __init__(self, path: str | Path):
+    def __init__(self, path: str | Path) -> None:
         self.path = Path(path)
+        self.paths = [self.path]
+        self.skipped_topics: dict = {}  # the salvage scan reads every channel
         self.files = mcap_files(path)
         if not self.files:
             raise InputError(f"{path}: no .mcap file to salvage")
         self.damage: str | None = None
         counts: dict[str, list] = {}
-        for topic, msgtype, _, _ in self._scan():
+        lo, hi = None, None
+        for topic, msgtype, log_ns, _ in self._scan():
             counts.setdefault(topic, [msgtype, 0])[1] += 1
+            lo = log_ns if lo is None else min(lo, log_ns)
+            hi = log_ns if hi is None else max(hi, log_ns)
         self.topics = {t: TopicInfo(mt, n) for t, (mt, n) in sorted(counts.items())}
+        self.start_ns = int(lo) if lo is not None else 0
+        self.end_ns = int(hi) + 1 if hi is not None else 0
+
+    @property
+    def duration_s(self) -> float:
+        return (self.end_ns - self.start_ns) / 1e9
+
+    @property
+    def message_count(self) -> int:
+        return sum(t.count for t in self.topics.values())
 
     def __enter__(self) -> SalvageReader:
         return self
@@ -202,14 +221,14 @@ def open_bag(path: str | Path):
     """Context manager: an open :class:`BagReader` for ``path``, or a :class:`SalvageReader`
     when rosbags cannot open the (damaged) MCAP file. Yields ``(reader, damage)`` with
     ``damage`` None for an intact bag."""
-    from ..bag import BagReader
-
     try:
         reader = BagReader([path]).__enter__()
     except InputError as exc:
         if not is_salvageable(path):
             raise
         sal = SalvageReader(path)
+        if sal.damage is None:  # intact file: not damage that salvage can read around
+            raise
         if not sal.topics:
             raise InputError(f"{exc}; salvage found no readable message") from None
         yield sal, sal.damage or str(exc)

@@ -29,6 +29,10 @@ def format_table(info: dict) -> str:
     widths = [max(len(r[i]) for r in rows) for i in range(len(rows[0]))]
     for r in rows:
         lines.append("  ".join(c.ljust(w) if i < 2 else c.rjust(w) for i, (c, w) in enumerate(zip(r, widths))).rstrip())
+    for name, t in info.get("unreadable_topics", {}).items():
+        lines.append(f"unreadable topic {name} ({t['type']}, {t['count']} messages): {t['reason']}")
+    if info.get("damage"):
+        lines.append(f"damaged: {info['damage']}")
     img = info.get("image")
     if img:
         lines.append(f"image: {img['topic']} {img['width']}x{img['height']} {img['encoding']}")

@@ -18,11 +18,10 @@ from skyeye_core.data import ExtractWriter
 from skyeye_core.errors import InputError
 from skyeye_core.geometry import GridSpec
 
-from ..bag import header_stamp_ns
+from ..bag import header_stamp_ns, open_bag
 from ..convert import compressed_to_numpy, image_to_numpy, image_to_rgb, occupancy_to_bev
 from .bev import bev_to_grid
 from .index import Roles
-from .salvage import open_bag
 
 __all__ = ["FrameJobs", "write_bag_frames"]
 

@@ -17,10 +17,9 @@ import numpy as np
 from skyeye_core.data import BagIndex
 from skyeye_core.errors import InputError
 
-from ..bag import TopicMap, header_stamp_ns
+from ..bag import TopicMap, header_stamp_ns, open_bag
 from ..convert import camera_info_to_K, compressed_to_numpy, image_to_numpy, occupancy_to_bev, pose_to_T, transform_to_T
 from .bev import grid_of_occupancy
-from .salvage import open_bag
 
 __all__ = ["Roles", "BagScan", "choose_roles", "scan_bag"]
 

@@ -32,11 +32,10 @@ from skyeye_core.errors import InputError
 from skyeye_core.geometry import resize_intrinsics
 from skyeye_core.progress import progress
 
-from ..bag import load_topic_map, lookup_transform, resolve_bag_path
+from ..bag import is_salvageable, load_topic_map, lookup_transform, resolve_bag_path
 from .bev import NAMED_GRIDS
 from .frames import FrameJobs, write_bag_frames
 from .index import BagScan, scan_bag
-from .salvage import is_salvageable
 
 __all__ = ["ExtractResult", "extract", "merge"]
 
