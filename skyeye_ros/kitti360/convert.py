@@ -32,8 +32,18 @@ from skyeye_core.geometry import PAPER_GRID, inv_T, resize_intrinsics
 from .bev import BevRelease
 from .calib import DEFAULT_CAMERA_HEIGHT_M, make_rig, read_cam_to_pose, read_perspective
 from .layout import list_frames, open_sequence, png_header
-from .poses import INTERPOLATED, NO_POSE, OUTSIDE, POSED, assign_poses, odom_origin, read_cam0_to_world, read_poses
-from .poses import read_timestamps, world_to_odom
+from .poses import (
+    INTERPOLATED,
+    NO_POSE,
+    OUTSIDE,
+    POSED,
+    assign_poses,
+    odom_origin,
+    read_cam0_to_world,
+    read_poses,
+    read_timestamps,
+    world_to_odom,
+)
 
 __all__ = ["kitti360_to_bag", "parse_frame_range", "default_kitti360_topics", "CROSS_CHECK_TOL_M"]
 

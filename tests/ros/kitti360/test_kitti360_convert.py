@@ -6,8 +6,7 @@ from k360_fixture import BLOCK_POLE, FIRST_STAMP_NS, R_RECT, write_fixture
 
 from skyeye_core.classes import bev_id
 from skyeye_core.data import Extract
-from skyeye_core.geometry import PAPER_GRID, inv_T, resize_intrinsics, tensor_to_picture, transform_points
-from skyeye_core.geometry.se3 import interpolate_T
+from skyeye_core.geometry import interpolate_T, inv_T, resize_intrinsics, tensor_to_picture, transform_points
 from skyeye_ros.bag import BagReader
 from skyeye_ros.convert import camera_info_to_K, compressed_to_numpy, image_to_numpy, occupancy_to_bev
 from skyeye_ros.extract import extract
