@@ -2,26 +2,14 @@
 
 import numpy as np
 import pytest
-from k360_fixture import BLOCK_POLE, FIRST_STAMP_NS, R_RECT, write_fixture
+from k360_fixture import BLOCK_POLE, FIRST_STAMP_NS, R_RECT
 
 from skyeye_core.classes import bev_id
 from skyeye_core.data import Extract
 from skyeye_core.geometry import interpolate_T, inv_T, resize_intrinsics, tensor_to_picture, transform_points
 from skyeye_ros.bag import BagReader
 from skyeye_ros.convert import camera_info_to_K, compressed_to_numpy, image_to_numpy, occupancy_to_bev
-from skyeye_ros.extract import extract
 from skyeye_ros.kitti360 import kitti360_to_bag
-
-QUIET = {"progress": False, "log": lambda *a: None}
-
-
-@pytest.fixture(scope="module")
-def conv(tmp_path_factory):
-    d = tmp_path_factory.mktemp("k360")
-    fx = write_fixture(d / "KITTI-360")
-    summary = kitti360_to_bag(fx.root, fx.seq, d / "bag", bev_gt=fx.bev_dir, log=lambda *a: None)
-    extract([d / "bag"], d / "ex", **QUIET)
-    return fx, summary, d
 
 
 def _devkit_cam_poses(root, seq):

@@ -1,0 +1,23 @@
+"""The converted fixture goes through the same downstream commands as a synthetic bag: pseudolabel, evaluate."""
+
+import numpy as np
+
+from skyeye_core.classes import IGNORE_ID, bev_id
+from skyeye_core.data import Extract
+from skyeye_core.evaluate.split_eval import evaluate
+from skyeye_core.pseudolabels.runner import pseudolabel
+
+
+def test_pseudolabels_without_depth_then_ipm_evaluation(conv):
+    fx, _, d = conv
+    rep = pseudolabel(d / "ex", depth="geometric", progress=False)  # KITTI-360 has no depth images
+    ex = Extract(d / "ex")
+    done = [k for k in range(len(ex)) if ex.pseudolabel(k) is not None]
+    assert len(done) == 6 and all(ex.frames[k].labelled for k in done)
+    pl = ex.pseudolabel(done[0])
+    assert set(np.unique(pl).tolist()) <= set(range(8)) | {IGNORE_ID}
+    ahead = pl[100:180, 374:394]  # 7.4..13.4 m straight ahead of the camera: the road the drive is on
+    assert (ahead == bev_id("road")).mean() > 0.9
+    assert rep["quality"]["evaluated_frames"] == 2  # the two frames with BEV GT
+    res = evaluate(None, d / "ex", baseline="ipm")
+    assert res["frames"] == 2 and res["baselines"]["ipm"]["frames"] == 2
