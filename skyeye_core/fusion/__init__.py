@@ -7,12 +7,14 @@
   into the same odom-frame map.
 * :mod:`.noisy_gt`: :class:`NoisyGtModel`, the GT-with-corruption model double for benchmarks.
 
-Pure numpy; no ROS (the node in ``skyeye_ros/node`` and replay call it). See docs/fusion.md.
+numpy (and OpenCV's warpAffine for the nearest-cell resampling); no ROS (the node in ``skyeye_ros/node`` and replay call it). See docs/fusion.md.
 """
 
 from .config import FusionConfig, load_fusion_config
 from .local_map import LocalMap, MapView, decay_table
+from .noisy_gt import NoisyGtConfig, NoisyGtModel
+from .scoring import FusionScorer, LabelMap
 from .window import RollingWindow, ground_affine
 
 __all__ = ["FusionConfig", "load_fusion_config", "LocalMap", "MapView", "decay_table", "RollingWindow",
-           "ground_affine"]
+           "ground_affine", "FusionScorer", "LabelMap", "NoisyGtConfig", "NoisyGtModel"]
