@@ -68,7 +68,7 @@ class TorchBevPredictor:
         img, K = prepare_frame(image_rgb, K, self.image_wh)
         x = torch.from_numpy(np.ascontiguousarray(img)).permute(2, 0, 1)[None].to(self.device, torch.float32) / 255.0
         k = torch.as_tensor(K, dtype=torch.float32, device=self.device)[None]
-        with torch.inference_mode():
+        with torch.no_grad():  # (inference_mode measured 3x slower on CPU here: other conv kernels)
             out = self.net(x, k, heads=("bev",))
         return out.bev_logits[0].argmax(dim=0).to(torch.uint8).cpu().numpy()
 

@@ -1,0 +1,135 @@
+"""Markdown of ``benchmarks/paper_tables.py`` results: Table 1, Table 2, the targets, every run; models/README.md."""
+
+from __future__ import annotations
+
+from skyeye_core.evaluate import table1_markdown
+from skyeye_core.evaluate.paper import PAPER_TABLE2
+
+TABLE1_ROWS = (("ipm", "IPM", False), ("supervised_100", "Supervised (BEV GT), same net + budget", True),
+               ("skyeye_100", "SkyEye (no BEV GT)", False))
+TABLE2_ROWS = (("supervised", "Supervised (BEV GT)"), ("skyeye_noimpl", "SkyEye* (no implicit)"), ("skyeye", "SkyEye"))
+PAPER_T2 = {"supervised": "PoBEV (with GT)", "skyeye_noimpl": "SkyEye* (no implicit)", "skyeye": "SkyEye"}
+
+
+def _miou(results: dict, name: str) -> float | None:
+    r = results["runs"].get(name, {}).get("eval")
+    return None if r is None else float(r["miou"])
+
+
+def _f(v) -> str:
+    return "–" if v is None else f"{v:.2f}"
+
+
+def targets(results: dict) -> list[tuple[str, str, str]]:
+    """(target, measured, verdict) of the issue's quality targets that the finished runs can answer."""
+    out = []
+    sky, sup, ipm = (_miou(results, n) for n in ("skyeye_100", "supervised_100", "ipm"))
+    if sky is not None and sup is not None:
+        ratio = sky / sup if sup > 0 else float("inf")
+        out.append(("SkyEye >= 0.95 x supervised mIoU", f"{sky:.2f} / {sup:.2f} = {ratio:.3f}", "met" if ratio >= 0.95 else "not met"))
+    if sky is not None and ipm is not None:
+        out.append(("SkyEye >= IPM + 10 pp", f"{sky:.2f} - {ipm:.2f} = {sky - ipm:+.2f} pp", "met" if sky - ipm >= 10 else "not met"))
+    a, b = _miou(results, "skyeye_1"), _miou(results, "skyeye_noimpl_1")
+    if a is not None and b is not None:
+        out.append(("implicit pretraining >= +5 pp at 1 %", f"{a:.2f} - {b:.2f} = {a - b:+.2f} pp", "met" if a - b >= 5 else "not met"))
+    return out
+
+
+def table2(results: dict) -> str:
+    percents = results["args"]["percents"]
+    head = "| Method | " + " | ".join(f"{p:g} %" for p in percents) + " |"
+    lines = [head, "|" + "---|" * (len(percents) + 1)]
+    for key, label in TABLE2_ROWS:
+        vals = [_miou(results, f"{key}_{p:g}") for p in percents]
+        lines.append(f"| {label} | " + " | ".join(_f(v) for v in vals) + " |")
+    steps = [results["runs"].get(f"skyeye_{p:g}", {}).get("steps") for p in percents]
+    lines.append("| steps per run (cap = budget) | " + " | ".join("–" if s is None else str(s) for s in steps) + " |")
+    pp = list(PAPER_TABLE2["percent"])
+    for key, _label in TABLE2_ROWS:
+        vals = [PAPER_TABLE2[PAPER_T2[key]][pp.index(p)] if p in pp else None for p in percents]
+        lines.append(f"| paper: {PAPER_T2[key]} (KITTI-360) | " + " | ".join(_f(v) for v in vals) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def runs_table(results: dict) -> str:
+    lines = ["| run | stage | labels | % | init | steps (paper protocol) | samples | train s | samples/s | final loss | "
+             "load before / after | test mIoU |", "|" + "---|" * 12]
+    for name, r in results["runs"].items():
+        if name == "ipm":
+            continue
+        t = r.get("train", {})
+        lb, la = r.get("load_before", [None])[0], r.get("load_after_train", [None])[0]
+        lines.append(f"| {name} | {r['stage']} | {r.get('labels') or ''} | {r['percent']:g} | {r.get('init') or ''} | "
+                     f"{r['steps']} ({r.get('paper_protocol_steps') or '–'}) | {t.get('samples', '–')} | "
+                     f"{r.get('train_wall_s', '–')} | {t.get('samples_per_s', '–')} | {t.get('final_loss', '–')} | "
+                     f"{_f(lb)} / {_f(la)} | {_f(r.get('eval', {}).get('miou')) if r.get('eval') else '–'} |")
+    return "\n".join(lines) + "\n"
+
+
+def render(results: dict) -> str:
+    d = results["data"]
+    tr, te, pl = d["train"], d["test"], d.get("pseudolabels") or {}
+    out = [
+        "# Paper Tables 1 and 2 on synthetic drives (lite profile, CPU)", "",
+        f"Command: `{results['command']}` (commit {results.get('git_commit', '?')}).",
+        f"Machine: {results['machine']}. Date: {results['date']}. Load average at start "
+        f"{results['load_average_start'][0]:.2f}, at the last update {results.get('load_average_end', [0])[0]:.2f}. "
+        f"Wall time so far: {results.get('wall_s_total', 0) / 60:.1f} min.", "",
+        f"Data: train {tr['frames']} frames ({tr['labelled']} with FV labels) of town seeds {tr['town_seeds']} "
+        f"(frames per scene {tr['scenes']}); evaluation on held-out town seeds {te['town_seeds']} ({te['frames']} "
+        f"frames, {te['bev_gt']} with BEV GT), never used for selection or tuning; the val seed is not used. "
+        f"Batch {results['batch_size']}, seed {results['args']['seed']}, budget {results['args']['budget']} steps "
+        f"(implicit stage {results['args']['implicit_steps']}).", "",
+        f"Pseudolabels: `skyeye pseudolabel --depth {pl.get('depth', '?')}` on a view of the train extract without "
+        "bev_gt/ and depth_gt/ (no BEV or depth ground truth in the SkyEye chain)"
+        + (f"; {pl.get('wall_s', 0):.0f} s." if pl else "."),
+    ]
+    q = pl.get("quality_vs_gt")
+    if q:
+        out.append(f"Their quality, scored afterwards against the train BEV GT (report only): mIoU on the cells they "
+                   f"label {q['miou_on_labelled_cells']:.2f}, coverage {100 * q['coverage']:.1f} % of GT-known cells, "
+                   f"mIoU with unlabelled cells as misses {q['miou_misses_counted']:.2f}.")
+    out += ["", "## Table 1 (held-out test towns)", ""]
+    rows = {}
+    for key, label, gt in TABLE1_ROWS:
+        r = results["runs"].get(key, {}).get("eval")
+        if r:
+            rows[label] = dict(r, bev_gt=gt)
+    out.append(table1_markdown(rows, include_paper=True) if rows else "(no Table 1 run finished yet)\n")
+    if 2 in results["args"]["tables"]:
+        out += ["## Table 2 (mIoU by label fraction, held-out test towns)", "", table2(results)]
+    tg = targets(results)
+    if tg:
+        out += ["## Quality targets", "", "| target | measured | verdict |", "|---|---|---|"]
+        out += [f"| {a} | {b} | {c} |" for a, b, c in tg]
+        out.append("")
+    out += ["## Runs", "", runs_table(results), "## Commands", ""]
+    out += [f"- `{c}`" for c in pl.get("commands", [])]
+    out += [f"- {n}: `{r['command']}`" for n, r in results["runs"].items()]
+    ex = results.get("exports") or {}
+    if ex:
+        out += ["", "## Exported models", ""]
+        out += [f"- `models/{f}` from `{e['run']}`: {e['size_mb']} MB ({'<=' if e['under_20mb'] else '>'} 20 MB), "
+                f"`{e['command']}`" for f, e in ex.items()]
+    return "\n".join(out) + "\n"
+
+
+def models_readme(results: dict) -> str:
+    """models/README.md: what the Table 1 ONNX files are and how they were made."""
+    ex = results.get("exports") or {}
+    lines = ["# Shipped BEV models (lite profile)", "",
+             "Made by `benchmarks/paper_tables.py` (details, per-class tables and every command: "
+             "benchmarks/results/paper_tables.md).", ""]
+    for f, e in ex.items():
+        r = results["runs"][e["run"]]
+        miou = r.get("eval", {}).get("miou")
+        lines += [f"## {f}", "",
+                  f"- training: `{r['command']}`" + (f" after `{results['runs']['implicit']['command']}`"
+                                                     if r.get("init") == "implicit" else ""),
+                  f"- labels: {'pseudolabels (no BEV ground truth anywhere in its making)' if r['labels'] == 'pseudo' else 'BEV ground truth (the supervised reference, same budget)'}",
+                  f"- data: train town seeds {results['data']['train']['town_seeds']}; seed {r['seed']}; "
+                  f"{r['steps']} steps, {r.get('train', {}).get('samples', '?')} samples, {r.get('train_wall_s', '?')} s on "
+                  f"{results['machine']}",
+                  f"- held-out mIoU (town seeds {results['data']['test']['town_seeds']}): {_f(miou)}",
+                  f"- export: `{e['command']}` ({e['size_mb']} MB)", ""]
+    return "\n".join(lines)
