@@ -155,11 +155,12 @@ def estimate_s(a, runs: dict, batch: int, test_frames: int) -> float:
 
 # ---- running ---------------------------------------------------------------------------------------------------
 def default_batch(profile: str) -> int:
+    """The train config's batch size of ``profile`` (skyeye_core.train.config), 2 when it cannot be read."""
     try:
-        from skyeye_core.train import default_batch_size  # B1's train config, when it exposes it
+        from skyeye_core.train.config import load_train_config
 
-        return int(default_batch_size(profile))
-    except Exception:
+        return int(load_train_config(profile).batch_size)
+    except Exception:  # the training package is optional for --dry-run
         return 2
 
 
@@ -167,7 +168,7 @@ def train_run(a, name: str, r: dict, work: Path) -> dict:
     from skyeye_core.train import train
 
     run_dir = work / name
-    overrides = {"steps": r["steps"], "seed": a.seed}
+    overrides = {"steps": r["steps"], "seed": a.seed, "num_threads": a.threads}
     if a.batch_size:
         overrides["batch_size"] = a.batch_size
     init = str(work / r["init"] / "last.pt") if r["init"] else None
