@@ -11,10 +11,11 @@ STAMP := $(VENV)/.installed-stamp
 export ROS_AUTOMATIC_DISCOVERY_RANGE := LOCALHOST
 export PYTHONDONTWRITEBYTECODE := 1
 
-.PHONY: venv lint test demo bench clean help
+.PHONY: venv lint test demo demo-train bench clean help
 
 help:
-	@echo "make demo   - create .venv, install, run the demo on the sample drive"
+	@echo "make demo   - create .venv, install, replay the sample drive through the shipped model and the live node"
+	@echo "make demo-train - the whole pipeline from the sample drive at a small size, with the time of each step"
 	@echo "make lint   - ruff check (lint + import order, ruff.toml)"
 	@echo "make test   - create .venv if needed, ruff check, then the test suite"
 	@echo "make bench  - run the benchmarks (slow; writes benchmarks/results/*.json)"
@@ -37,6 +38,9 @@ test: $(STAMP) lint
 
 demo: $(STAMP)
 	$(VENV)/bin/skyeye demo
+
+demo-train: $(STAMP)
+	$(VENV)/bin/skyeye demo --train
 
 bench: $(STAMP)
 	bash benchmarks/run_all.sh

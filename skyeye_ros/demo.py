@@ -1,9 +1,13 @@
-"""``skyeye demo``: what ``make demo`` runs.
+"""``skyeye demo``: what ``make demo`` runs, and ``make demo-train``'s pipeline.
 
-Today it opens the sample drive (``bags/sample_drive``; simulated into a temporary directory when
-the checkout has no sample bag), prints its topics, frame count and the class histograms of the FV
-labels and the BEV ground truth, and says where the contact sheet is. Later stages (replay through
-a shipped ``lite`` model) extend this function.
+:func:`demo` shows what is in the sample drive (``bags/sample_drive``; simulated into a temporary directory when
+the checkout has no sample bag): topics, frame count, class histograms of the FV labels and the BEV GT; then
+replays it through the shipped model ``models/skyeye_lite.onnx`` through the live ``skyeye_bev_node``
+(``--through-node``) into ``runs/demo/`` and prints the mIoU table and the path of ``index.html``. Without the
+shipped model it says so and how to make one.
+
+:func:`demo_train` is the whole pipeline from the bag at a small size (extract, depth, pseudolabels, both training
+stages, export, replay), each step a ``skyeye`` sub-command, with its time.
 """
 
 from __future__ import annotations
@@ -14,12 +18,16 @@ from pathlib import Path
 import numpy as np
 
 from skyeye_core.classes import BEV_CLASSES, FV_CLASSES, IGNORE_ID
+from skyeye_core.errors import InputError
 
-__all__ = ["demo", "class_histograms", "REPO_ROOT", "SAMPLE_BAG", "CONTACT_SHEET"]
+__all__ = ["demo", "demo_train", "class_histograms", "show_bag", "REPO_ROOT", "SAMPLE_BAG", "CONTACT_SHEET", "SHIPPED_MODEL",
+           "DEMO_OUT"]
 
 REPO_ROOT = Path(__file__).resolve().parents[1]
 SAMPLE_BAG = REPO_ROOT / "bags" / "sample_drive"
 CONTACT_SHEET = REPO_ROOT / "bags" / "sample_drive_contact_sheet.png"
+SHIPPED_MODEL = REPO_ROOT / "models" / "skyeye_lite.onnx"
+DEMO_OUT = REPO_ROOT / "runs" / "demo"
 
 
 def class_histograms(bag: Path, topic_map=None) -> dict:
@@ -64,27 +72,12 @@ def _print_histogram(title: str, counts: dict) -> None:
         print(f"    {name:12s} {share:6.2f} %  {'#' * int(round(share / 2))}")
 
 
-def demo(bag: str | Path | None = None, frames_if_simulated: int = 30) -> dict:
-    """Show what is in the sample drive (or ``bag``); returns the summary dict that was printed."""
+def show_bag(bag: Path) -> dict:
+    """Print the bag's topics, roles, frame counts and class histograms; returns the summary dict."""
     from .bag import bag_info
 
-    tmp = None
-    if bag is None:
-        bag = SAMPLE_BAG
-        if not (bag / "metadata.yaml").is_file():
-            from .sim_record import record_drive
-
-            tmp = tempfile.TemporaryDirectory(prefix="skyeye_demo_")
-            bag = Path(tmp.name) / "drive"
-            print(f"skyeye demo: no sample bag in this checkout; simulating {frames_if_simulated} frames into {bag}")
-            record_drive(bag, frames_if_simulated, (704, 192), seed=0, compressed=True, depth_format="16UC1")
-    bag = Path(bag)
-    try:
-        info = bag_info(bag)
-        hist = class_histograms(bag)
-    finally:
-        if tmp is not None:
-            tmp.cleanup()
+    info = bag_info(bag)
+    hist = class_histograms(bag)
     print(f"SkyEye demo: {bag}")
     print(f"  duration {info['duration_s']:.1f} s, image {info['image']['width']}x{info['image']['height']} "
           f"{info['image']['encoding']}")
@@ -103,3 +96,123 @@ def demo(bag: str | Path | None = None, frames_if_simulated: int = 30) -> dict:
     if CONTACT_SHEET.is_file() and bag == SAMPLE_BAG:
         print(f"  contact sheet (FV frames, labels, BEV GT): {CONTACT_SHEET}")
     return {"bag": str(bag), "info": info, "histograms": hist}
+
+
+def _missing_model(model: Path) -> InputError:
+    if model == SHIPPED_MODEL:
+        return InputError(f"no trained model at {model}: the shipped lite model is not in this checkout yet; "
+                          "run `make demo-train` (trains a small one from the sample drive) or pass --model MODEL.onnx")
+    return InputError(f"model {model}: file not found; expected an exported SkyEye .onnx")
+
+
+def demo(bag: str | Path | None = None, model: str | Path | None = None, out: str | Path | None = None,
+         through_node: bool = True, every: int = 10, summary_only: bool = False, frames_if_simulated: int = 30,
+         num_threads: int = 0) -> dict:
+    """Show the sample drive (or ``bag``), then replay it through ``model`` into ``out`` (see the module docstring).
+
+    Returns ``{"bag", "info", "histograms", "replay": ReplayResult | None}``.
+    Raises:
+        InputError: the model does not exist (after the bag summary was printed), or replay errors.
+    """
+    tmp = None
+    if bag is None:
+        bag = SAMPLE_BAG
+        if not (bag / "metadata.yaml").is_file():
+            from .sim_record import record_drive
+
+            tmp = tempfile.TemporaryDirectory(prefix="skyeye_demo_")
+            bag = Path(tmp.name) / "drive"
+            print(f"skyeye demo: no sample bag in this checkout; simulating {frames_if_simulated} frames into {bag}")
+            record_drive(bag, frames_if_simulated, (704, 192), seed=0, compressed=True, depth_format="16UC1")
+    bag = Path(bag)
+    try:
+        summary = show_bag(bag)
+        summary["replay"] = None
+        if summary_only:
+            return summary
+        model = Path(model) if model is not None else SHIPPED_MODEL
+        if not model.is_file():
+            raise _missing_model(model)
+        out = Path(out) if out is not None else DEMO_OUT
+        out.parent.mkdir(parents=True, exist_ok=True)
+        from .commands.replay import print_summary
+        from .replay import replay
+
+        mode = "through the live skyeye_bev_node" if through_node else "offline"
+        print(f"\nReplaying {bag} through {model} ({mode}) into {out} ...")
+        res = replay(bag, model, out, through_node=through_node, every=every, overwrite=True, num_threads=num_threads)
+        print_summary(res)
+        summary["replay"] = res
+        return summary
+    finally:
+        if tmp is not None:
+            tmp.cleanup()
+
+
+# ---- make demo-train -------------------------------------------------------------------------------------------
+DEMO_TRAIN_OUT = REPO_ROOT / "runs" / "demo-train"
+DEPTH_MODEL = REPO_ROOT / "models" / "depth_lite.pt"
+DEMO_TRAIN_STEPS = 60  # optimiser steps per stage: minutes on 2 cores; a pipeline check, not a good model
+
+
+def _pipeline(bag: Path, work: Path, steps: int) -> list[tuple[str, list[str] | None, str]]:
+    """``[(step, skyeye argv or None to skip, note)]`` of the small pipeline."""
+    ex = str(work / "extract")
+    depth = (["predict-depth", ex, "--checkpoint", str(DEPTH_MODEL), "--overwrite"], "") if DEPTH_MODEL.is_file() \
+        else (None, f"skipped: no {DEPTH_MODEL.relative_to(REPO_ROOT)} (pseudolabels use geometric depth)")
+    return [
+        ("extract", ["extract", str(bag), "--out", ex, "--overwrite"], ""),
+        ("depth", *depth),
+        ("pseudolabels", ["pseudolabel", ex, "--depth", "geometric", "--overwrite"], ""),
+        ("stage 1 (implicit)", ["train", ex, "--stage", "implicit", "--out", str(work / "stage1"), "--steps",
+                                str(steps), "--overwrite"], ""),
+        ("stage 2 (explicit)", ["train", ex, "--stage", "explicit", "--init", str(work / "stage1" / "last.pt"),
+                                "--out", str(work / "stage2"), "--steps", str(steps), "--overwrite"], ""),
+        ("export", ["export", str(work / "stage2" / "last.pt"), "--out", str(work / "model.onnx"), "--overwrite"], ""),
+        ("replay", ["replay", str(bag), "--model", str(work / "model.onnx"), "--out", str(work / "replay"),
+                    "--overwrite"], ""),
+    ]
+
+
+def demo_train(bag: str | Path | None = None, out: str | Path | None = None, steps: int = DEMO_TRAIN_STEPS) -> int:
+    """Run the whole pipeline from ``bag`` (default the sample drive) at a small size, printing each step's time.
+
+    Every step is a ``skyeye`` sub-command in a child process (the same commands a user runs); a sub-command that
+    this checkout does not have yet stops the pipeline with a clear line. Returns the exit status (0 = all ran).
+    """
+    import subprocess
+    import sys
+    import time
+
+    from .cli import command_modules
+
+    bag = Path(bag) if bag is not None else SAMPLE_BAG
+    work = Path(out) if out is not None else DEMO_TRAIN_OUT
+    work.mkdir(parents=True, exist_ok=True)
+    have = {m.NAME for m in command_modules()}
+    times: list[tuple[str, str]] = []
+    status = 0
+    for name, argv, note in _pipeline(bag, work, steps):
+        if argv is None:
+            times.append((name, note))
+            print(f"== {name}: {note}", flush=True)
+            continue
+        if argv[0] not in have:
+            times.append((name, f"not run: this checkout has no `skyeye {argv[0]}` yet"))
+            print(f"== {name}: `skyeye {argv[0]}` is not in this checkout yet; stopping", flush=True)
+            status = 2
+            break
+        print(f"== {name}: skyeye {' '.join(argv)}", flush=True)
+        t0 = time.perf_counter()
+        rc = subprocess.call([sys.executable, "-m", "skyeye_ros.cli", *argv], cwd=REPO_ROOT)
+        dt = time.perf_counter() - t0
+        times.append((name, f"{dt:7.1f} s" + ("" if rc == 0 else f"  FAILED (exit {rc})")))
+        if rc != 0:
+            status = rc
+            break
+    print("\nmake demo-train: time per step")
+    for name, t in times:
+        print(f"  {name:20s} {t}")
+    if status == 0:
+        print(f"report: {(work / 'replay' / 'index.html').resolve()}")
+    return status
