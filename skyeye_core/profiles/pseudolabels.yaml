@@ -23,6 +23,7 @@ dynamic_mode: box         # box | cluster (no boxes) | points (no clustering, no
 # lifting (per source frame)
 min_depth_m: 0.1
 max_depth_m: 40.0         # per-source maximum z-depth
+dynamic_max_depth_m: 55.0   # person, two-wheeler, car, truck lifted up to this range (tuned on val: car +5 IoU); null = max_depth_m
 pixel_stride: 1           # lift every n-th pixel in u and v
 voxel_m: null             # per-frame voxel downsampling in x, z; null = the grid's BEV cell edge
 voxel_y_m: null           # ... in y (down); null = 3 x voxel_m

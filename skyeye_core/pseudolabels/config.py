@@ -109,6 +109,7 @@ class PseudolabelConfig:
     # lifting
     min_depth_m: float = 0.1
     max_depth_m: float = 40.0
+    dynamic_max_depth_m: float | None = 55.0  # person, two-wheeler, car, truck: own range; None = max_depth_m
     pixel_stride: int = 1
     voxel_m: float | None = None  # per-frame voxel downsampling in x, z; None = the grid's BEV cell edge
     voxel_y_m: float | None = None  # ... in y (down); None = 3 x that
@@ -168,7 +169,7 @@ class PseudolabelConfig:
             bad(f"need 0 <= min_depth_m < max_depth_m < inf, got {self.min_depth_m}, {self.max_depth_m}")
         if self.pixel_stride < 1:
             bad(f"pixel_stride must be >= 1, got {self.pixel_stride}")
-        for name in ("voxel_m", "voxel_y_m", "ipm_camera_height_m", "depth_consistency_rel"):
+        for name in ("voxel_m", "voxel_y_m", "ipm_camera_height_m", "depth_consistency_rel", "dynamic_max_depth_m"):
             v = getattr(self, name)
             if v is not None and not (v > 0 and math.isfinite(v)):
                 bad(f"{name} must be > 0 (or null), got {v}")

@@ -15,7 +15,7 @@ from typing import Callable
 
 import numpy as np
 
-from ..classes import BEV_DYNAMIC, BEV_STATIC, IGNORE_ID, bev_id
+from ..classes import BEV_DYNAMIC, BEV_STATIC, FV_CLASSES, IGNORE_ID, bev_id
 from ..geometry import GridSpec, bev_fov_mask, inv_T
 from .accumulate import FrameCloud, accumulate, frame_cloud
 from .boxes import Box, box_from_cluster, rasterise_boxes
@@ -27,6 +27,8 @@ from .instances import cluster_points, voxel_representatives
 from .merge import DYNAMIC_PAINT_ORDER, merge_layers, paint_point_cells
 
 __all__ = ["WindowResult", "pseudolabel_window", "lift_frame", "FrameCloudCache"]
+
+FV_DYNAMIC_IDS: tuple[int, ...] = tuple(FV_CLASSES.index(n) for n in ("person", "two_wheeler", "car", "truck"))
 
 
 @dataclass(frozen=True)
@@ -45,12 +47,23 @@ class WindowResult:
 
 
 def lift_frame(fv_labels: np.ndarray, depth_m: np.ndarray, K: np.ndarray, grid: GridSpec, cfg: PseudolabelConfig) -> FrameCloud:
-    """Steps 1-2 for one source frame with ``cfg``'s lifting parameters (see :func:`frame_cloud`)."""
+    """Steps 1-2 for one source frame with ``cfg``'s lifting parameters (see :func:`frame_cloud`).
+
+    With ``cfg.dynamic_max_depth_m`` the dynamic classes are lifted up to that range, the others up to
+    ``cfg.max_depth_m``.
+    """
+    max_d = cfg.max_depth_m
+    if cfg.dynamic_max_depth_m is not None and cfg.dynamic_max_depth_m != cfg.max_depth_m:
+        max_d = max(cfg.max_depth_m, cfg.dynamic_max_depth_m)
+        lut = np.full(256, cfg.max_depth_m, np.float32)
+        lut[list(FV_DYNAMIC_IDS)] = cfg.dynamic_max_depth_m
+        limit = lut[np.asarray(fv_labels, dtype=np.uint8)]
+        depth_m = np.where(np.asarray(depth_m) <= limit, depth_m, 0.0).astype(np.float32)
     return frame_cloud(
         fv_labels, depth_m, K,
         voxel_m=cfg.voxel_for(grid.bev_cell_m),
         min_depth_m=cfg.min_depth_m,
-        max_depth_m=cfg.max_depth_m,
+        max_depth_m=max_d,
         pixel_stride=cfg.pixel_stride,
         ground_filter=cfg.ground_filter,
         ground_tolerance_m=cfg.ground_tolerance_m,
