@@ -11,15 +11,24 @@ Usage::
     cfg = replace_config(cfg, {"lr": 2e-4})
 
 Nested dataclass fields are built from nested mappings; lists become tuples where the
-field's type says ``tuple``. Errors name the file and the offending key.
+field's type says ``tuple``. Modes are ``Literal[...]`` (or ``Enum``) fields, checked when the
+config loads. Errors name the file and the offending key (``pl.yaml.lift: expected one of
+['depth', 'ipm'], got 'ipm2'``).
+
+This is the one loader of the project: every stage config (extract, depth, pseudolabels, train)
+and every YAML settings file goes through :func:`load_config` / :func:`config_from_dict`;
+:func:`replace_config` applies CLI overrides (nested mappings for nested sections) with the
+same checks.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import enum
+import types
 import typing
 from pathlib import Path
-from typing import Any, TypeVar
+from typing import Any, Literal, TypeVar
 
 import yaml
 
@@ -34,6 +43,18 @@ class ConfigError(ValueError):
 
 def _convert(tp: Any, value: Any, where: str) -> Any:
     origin = typing.get_origin(tp)
+    if origin is Literal:
+        choices = typing.get_args(tp)
+        if value not in choices or isinstance(value, bool) != any(isinstance(c, bool) for c in choices):
+            raise ConfigError(f"{where}: expected one of {list(choices)}, got {value!r}")
+        return value
+    if isinstance(tp, type) and issubclass(tp, enum.Enum):
+        if isinstance(value, tp):
+            return value
+        for member in tp:
+            if value == member.value or value == member.name:
+                return member
+        raise ConfigError(f"{where}: expected one of {[m.value for m in tp]}, got {value!r}")
     if dataclasses.is_dataclass(tp) and isinstance(tp, type):
         if not isinstance(value, dict):
             raise ConfigError(f"{where}: expected a mapping for {tp.__name__}, got {type(value).__name__}")
@@ -45,19 +66,21 @@ def _convert(tp: Any, value: Any, where: str) -> Any:
         if args and len(args) != len(value):
             raise ConfigError(f"{where}: expected {len(args)} values, got {len(value)}")
         return tuple(_convert(a, v, where) for a, v in zip(args, value)) if args else tuple(value)
-    if origin in (typing.Union, getattr(__import__("types"), "UnionType", None)):
+    if origin in (typing.Union, types.UnionType):
         args = [a for a in typing.get_args(tp) if a is not type(None)]
         if value is None:
             return None
         return _convert(args[0], value, where) if len(args) == 1 else value
     if tp is float and isinstance(value, int) and not isinstance(value, bool):
         return float(value)
+    if tp in (int, float) and isinstance(value, bool):
+        raise ConfigError(f"{where}: expected {tp.__name__}, got {value!r}")
     if tp in (int, float, str, bool) and not isinstance(value, tp):
         raise ConfigError(f"{where}: expected {tp.__name__}, got {value!r}")
     return value
 
 
-def config_from_dict(cls: type[T], data: dict, where: str = "config") -> T:
+def config_from_dict(cls: type[T], data: dict | None, where: str = "config") -> T:
     """Build dataclass ``cls`` from a mapping; unknown keys raise :class:`ConfigError`."""
     if data is None:
         data = {}
@@ -93,6 +116,8 @@ def config_to_dict(cfg: Any) -> dict:
     def conv(v: Any) -> Any:
         if dataclasses.is_dataclass(v):
             return {f.name: conv(getattr(v, f.name)) for f in dataclasses.fields(v)}
+        if isinstance(v, enum.Enum):
+            return v.value
         if isinstance(v, (list, tuple)):
             return [conv(x) for x in v]
         return v
@@ -100,11 +125,23 @@ def config_to_dict(cfg: Any) -> dict:
     return conv(cfg)
 
 
-def replace_config(cfg: T, overrides: dict) -> T:
-    """Copy of ``cfg`` with ``overrides`` applied (validated like a file)."""
-    merged = config_to_dict(cfg)
-    merged.update(overrides)
-    return config_from_dict(type(cfg), merged, f"{type(cfg).__name__} override")
+def _merge(base: dict, overrides: dict, where: str) -> dict:
+    out = dict(base)
+    for k, v in overrides.items():
+        if k not in base:
+            raise ConfigError(f"{where}: unknown key {k!r}; valid keys: {sorted(base)}")
+        out[k] = _merge(base[k], v, f"{where}.{k}") if isinstance(base[k], dict) and isinstance(v, dict) else v
+    return out
+
+
+def replace_config(cfg: T, overrides: dict, where: str | None = None) -> T:
+    """Copy of ``cfg`` with ``overrides`` applied (validated like a file).
+
+    Nested sections take nested mappings (``{"windows": {"pseudolabel_after": 10}}``) and keep
+    the fields not named. ``where`` (default ``"<Class> override"``) starts the error messages.
+    """
+    where = where or f"{type(cfg).__name__} override"
+    return config_from_dict(type(cfg), _merge(config_to_dict(cfg), dict(overrides), where), where)
 
 
 def read_profile_yaml(name_or_path: str | Path, packaged: tuple[str, ...], prefix: str = "",

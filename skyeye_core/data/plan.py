@@ -10,6 +10,7 @@ from __future__ import annotations
 
 from collections import Counter
 from dataclasses import dataclass, field
+from typing import Literal
 
 import numpy as np
 
@@ -37,7 +38,12 @@ class ExtractConfig:
         allow_intrinsics_change: accept CameraInfo that changes mid-bag (per-frame K is stored).
         require_labels: a bag without the fv_semantic topic is an error.
         png_compression: zlib level 0..9 of the PNG files.
-        windows: window offsets (skyeye_core.data.windows.WindowConfig).
+        intrinsics_from: ``P`` (rectified projection) or ``K`` of CameraInfo.
+        grid: ``paper`` or ``lite``, the grid of bev_gt/ and pseudolabels/; None: that of the
+            bag's BEV GT, else paper.
+        windows: window offsets (skyeye_core.data.windows.WindowConfig); the extract's
+            ``windows.json`` is the one source of the pseudolabel window (``skyeye pseudolabel``
+            reads it).
     """
 
     size_wh: tuple[int, int] | None = None
@@ -49,6 +55,8 @@ class ExtractConfig:
     allow_intrinsics_change: bool = False
     require_labels: bool = True
     png_compression: int = 1
+    intrinsics_from: Literal["P", "K"] = "P"
+    grid: Literal["paper", "lite"] | None = None
     windows: WindowConfig = field(default_factory=WindowConfig)
 
     def __post_init__(self) -> None:
@@ -62,6 +70,10 @@ class ExtractConfig:
             raise ValueError("scene_gap_s and odom_max_gap_s must be > 0")
         if not 0 <= self.png_compression <= 9:
             raise ValueError(f"png_compression must be 0..9, got {self.png_compression}")
+        if self.intrinsics_from not in ("P", "K"):
+            raise ValueError(f"intrinsics_from must be P or K, got {self.intrinsics_from!r}")
+        if self.grid not in (None, "paper", "lite"):
+            raise ValueError(f"grid must be paper, lite or None, got {self.grid!r}")
 
 
 @dataclass

@@ -11,7 +11,14 @@ import numpy as np
 
 from .se3 import inv_T, make_T
 
-__all__ = ["R_BASE_CAM_OPTICAL", "T_cam_from_base_pose", "relative_T_cami_cam0", "levelled_T_odom_cam"]
+__all__ = [
+    "R_BASE_CAM_OPTICAL",
+    "T_cam_from_base_pose",
+    "relative_T_cami_cam0",
+    "T_cam0_cami",
+    "levelled_T_odom_cam",
+    "levelled_T_grid_cam",
+]
 
 # Rotation of an optical frame mounted looking along base +x with no pitch/roll:
 # optical z = base x, optical x = base -y, optical y = base -z (columns = optical axes in base).
@@ -26,6 +33,14 @@ def T_cam_from_base_pose(T_odom_base: np.ndarray, T_base_cam: np.ndarray) -> np.
 def relative_T_cami_cam0(T_odom_cam0: np.ndarray, T_odom_cami: np.ndarray) -> np.ndarray:
     """``T_cami_cam0 = inv(T_odom_cami) @ T_odom_cam0``: carries frame-0 camera points into frame i."""
     return inv_T(T_odom_cami) @ np.asarray(T_odom_cam0, dtype=np.float64)
+
+
+def T_cam0_cami(T_odom_cam0: np.ndarray, T_odom_cami: np.ndarray) -> np.ndarray:
+    """``T_cam0_cami = inv(T_odom_cam0) @ T_odom_cami`` (4, 4): carries frame-i camera points into frame 0.
+
+    The inverse of :func:`relative_T_cami_cam0` for the same two poses.
+    """
+    return inv_T(T_odom_cam0) @ np.asarray(T_odom_cami, dtype=np.float64)
 
 
 def levelled_T_odom_cam(T_odom_cam: np.ndarray) -> np.ndarray:
@@ -43,3 +58,10 @@ def levelled_T_odom_cam(T_odom_cam: np.ndarray) -> np.ndarray:
     f /= np.linalg.norm(f)
     down = np.array([0.0, 0.0, -1.0])
     return make_T(np.stack([np.cross(down, f), down, f], axis=1), T[:3, 3])
+
+
+def levelled_T_grid_cam(T_odom_cam: np.ndarray) -> np.ndarray:
+    """(4, 4) camera -> levelled grid frame: ``inv(levelled_T_odom_cam(T)) @ T`` (a pure rotation
+    for a camera above the ground: the pitch and roll that levelling undoes)."""
+    T = np.asarray(T_odom_cam, dtype=np.float64)
+    return inv_T(levelled_T_odom_cam(T)) @ T

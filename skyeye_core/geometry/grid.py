@@ -13,11 +13,11 @@ Continuous voxel-index coordinates put voxel centres on integers: voxel ``i`` sp
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass, fields
+from dataclasses import asdict, dataclass
 
 import numpy as np
 
-__all__ = ["GridSpec", "PAPER_GRID", "LITE_GRID", "bev_fov_mask"]
+__all__ = ["GridSpec", "PAPER_GRID", "LITE_GRID", "NAMED_GRIDS", "bev_fov_mask"]
 
 _PAPER_BEV_CELL_M = 25.0 / 336.0  # cam_z / f of the official config: 0.074405 m
 _PAPER_VOXEL_M = _PAPER_BEV_CELL_M * 8  # 0.595238 m
@@ -74,19 +74,15 @@ class GridSpec:
 
     @classmethod
     def from_dict(cls, d: dict) -> GridSpec:
-        """Inverse of :meth:`to_dict`; unknown keys are an error."""
-        names = {f.name for f in fields(cls)}
-        unknown = set(d) - names
-        if unknown:
-            raise ValueError(f"GridSpec: unknown keys {sorted(unknown)}; expected {sorted(names)}")
+        """Inverse of :meth:`to_dict` (through :func:`skyeye_core.config.config_from_dict`: unknown
+        keys are an error); integral floats (``200.0``) are accepted for the counts."""
+        from ..config import config_from_dict
+
         kw = dict(d)
         for k in ("num_x", "num_y", "num_z", "bev_subdiv"):
-            if k in kw:
+            if isinstance(kw.get(k), float) and float(kw[k]).is_integer():
                 kw[k] = int(kw[k])
-        for k in ("x_min_m", "y_min_m", "z_min_m", "voxel_m"):
-            if k in kw:
-                kw[k] = float(kw[k])
-        return cls(**kw)
+        return config_from_dict(cls, kw, "GridSpec")
 
     def to_dict(self) -> dict:
         """Plain dict of the defining fields (JSON/YAML friendly)."""
@@ -186,6 +182,9 @@ PAPER_GRID = GridSpec(
 # The lite grid: same extents, voxels twice as large (1.19 m): 48 x 17 x 44, BEV 352 x 384
 # cells of 0.14881 m (exactly 2x2 paper BEV cells, so paper-grid GT downsamples exactly).
 LITE_GRID = PAPER_GRID.coarsened(2)
+
+# The grids a profile, an extract or a bag may name (``grid: lite``); defined here only.
+NAMED_GRIDS: dict[str, GridSpec] = {"paper": PAPER_GRID, "lite": LITE_GRID}
 
 
 def bev_fov_mask(grid: GridSpec, K: np.ndarray, image_wh: tuple[int, int]) -> np.ndarray:

@@ -1,11 +1,19 @@
-"""``skyeye extract``: bags -> extract directory (frames, poses, FV labels, windows)."""
+"""``skyeye extract``: bags -> extract directory (frames, poses, FV labels, windows).
+
+Settings live in :class:`skyeye_core.data.ExtractConfig` (``--config YAML``, nested ``windows:``
+section); the flags below override single fields and take their defaults from the dataclass.
+"""
 
 from __future__ import annotations
+
+from skyeye_core.data import ExtractConfig, WindowConfig
 
 from ._args import size_wh
 
 NAME = "extract"
 HELP = "extract frames, odometry poses, FV labels and training windows from bags into an extract directory"
+
+_C, _W = ExtractConfig, WindowConfig
 
 
 def _ints(text: str) -> tuple[int, ...]:
@@ -17,39 +25,86 @@ def _ints(text: str) -> tuple[int, ...]:
         raise argparse.ArgumentTypeError(f"expected comma-separated integers, got {text!r}") from None
 
 
+def _csv(values) -> str:
+    return ",".join(str(v) for v in values)
+
+
 def add_arguments(p) -> None:
     p.add_argument("bags", nargs="*", metavar="BAG", help="rosbag2 directories, .mcap or ROS 1 .bag files "
                    "(with --merge: shard directories; default: every OUT.shard-I-of-N)")
     p.add_argument("--out", required=True, metavar="DIR", help="extract directory to write")
+    p.add_argument("--config", metavar="YAML", help="ExtractConfig YAML (unknown keys are an error); the flags "
+                   "below override its fields")
     p.add_argument("--topics", metavar="YAML", help="topic map (default msg_configs/topics_default.yaml)")
     p.add_argument("--size", type=size_wh, metavar="WxH", help="output image size (default: as recorded)")
-    p.add_argument("--every", type=int, default=1, metavar="N", help="keep every N-th frame of each scene")
+    p.add_argument("--every", type=int, metavar="N", help=f"keep every N-th frame of each scene (default {_C.every})")
     p.add_argument("--shard", metavar="i/n", help="write only shard i of n (0-based); merge with --merge")
-    p.add_argument("--workers", type=int, default=1, metavar="K", help="threads decoding/encoding frames")
+    p.add_argument("--workers", type=int, default=1, metavar="K", help="threads decoding/encoding frames (default 1)")
     p.add_argument("--merge", action="store_true", help="merge the shards OUT.shard-I-of-N into OUT")
-    p.add_argument("--label-tolerance-ms", type=float, default=0.0, metavar="MS",
-                   help="match FV labels to the nearest image within MS (default 0: exact header stamp)")
-    p.add_argument("--gt-tolerance-ms", type=float, default=0.0, metavar="MS", help="the same for depth/BEV GT")
-    p.add_argument("--scene-gap-s", type=float, default=1.0, metavar="S", help="image gap that starts a new scene")
-    p.add_argument("--odom-max-gap-s", type=float, default=0.5, metavar="S",
-                   help="odometry gap not interpolated across (frames in it are dropped, a new scene starts)")
-    p.add_argument("--implicit-offsets", type=_ints, default=(0, 2, 4, 6, 8, 10), metavar="0,2,..",
-                   help="implicit-supervision window offsets in labelled frames (default 0,2,4,6,8,10)")
-    p.add_argument("--pseudolabel-window", type=_ints, default=(5, 30), metavar="B,A",
-                   help="pseudolabel window: B labelled frames before t0 and A after (default 5,30)")
-    p.add_argument("--allow-intrinsics-change", action="store_true", help="accept CameraInfo that changes mid-bag")
-    p.add_argument("--allow-unlabelled", action="store_true", help="accept bags without the fv_semantic topic")
+    p.add_argument("--label-tolerance-ms", type=float, metavar="MS",
+                   help=f"match FV labels to the nearest image within MS (default {_C.label_tolerance_ms}: "
+                   "exact header stamp)")
+    p.add_argument("--gt-tolerance-ms", type=float, metavar="MS",
+                   help=f"the same for depth/BEV GT (default {_C.gt_tolerance_ms})")
+    p.add_argument("--scene-gap-s", type=float, metavar="S",
+                   help=f"image gap that starts a new scene (default {_C.scene_gap_s})")
+    p.add_argument("--odom-max-gap-s", type=float, metavar="S",
+                   help="odometry gap not interpolated across (frames in it are dropped, a new scene starts; "
+                   f"default {_C.odom_max_gap_s})")
+    p.add_argument("--implicit-offsets", type=_ints, metavar="0,2,..",
+                   help="implicit-supervision window offsets in labelled frames "
+                   f"(default {_csv(_W.implicit_offsets)})")
+    p.add_argument("--pseudolabel-window", type=_ints, metavar="B,A",
+                   help="pseudolabel window: B labelled frames before t0 and A after, written to windows.json, "
+                   "which skyeye pseudolabel reads (default "
+                   f"{_W.pseudolabel_before},{_W.pseudolabel_after})")
+    p.add_argument("--allow-intrinsics-change", action="store_true", default=None,
+                   help="accept CameraInfo that changes mid-bag")
+    p.add_argument("--allow-unlabelled", action="store_true", default=None,
+                   help="accept bags without the fv_semantic topic")
     p.add_argument("--grid", choices=("paper", "lite"), help="grid of bev_gt/ (default: that of the bag's BEV GT)")
     p.add_argument("--T-base-cam", metavar="'x y z roll pitch yaw'",
                    help="camera extrinsics base->optical (m, rad) instead of /tf_static")
-    p.add_argument("--intrinsics", choices=("P", "K"), default="P", help="CameraInfo matrix to use (default P, rectified)")
-    p.add_argument("--png-compression", type=int, default=1, metavar="L", help="PNG zlib level 0..9 (default 1)")
+    p.add_argument("--intrinsics", choices=("P", "K"),
+                   help=f"CameraInfo matrix to use (default {_C.intrinsics_from}: P is the rectified one)")
+    p.add_argument("--png-compression", type=int, metavar="L",
+                   help=f"PNG zlib level 0..9 (default {_C.png_compression})")
     p.add_argument("--overwrite", action="store_true", help="replace an existing OUT")
-    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument("--no-progress", action="store_true", help="no progress output")
+
+
+def config_from_args(args) -> ExtractConfig:
+    """``--config`` (or the defaults) with the flags that were given applied on top."""
+    from skyeye_core.config import ConfigError, load_config, replace_config
+    from skyeye_core.errors import InputError
+
+    over: dict = {}
+    for flag, key in (("size", "size_wh"), ("every", "every"), ("label_tolerance_ms", "label_tolerance_ms"),
+                      ("gt_tolerance_ms", "gt_tolerance_ms"), ("scene_gap_s", "scene_gap_s"),
+                      ("odom_max_gap_s", "odom_max_gap_s"), ("allow_intrinsics_change", "allow_intrinsics_change"),
+                      ("png_compression", "png_compression"), ("grid", "grid"), ("intrinsics", "intrinsics_from")):
+        if getattr(args, flag) is not None:
+            over[key] = getattr(args, flag)
+    if args.allow_unlabelled:
+        over["require_labels"] = False
+    windows: dict = {}
+    if args.implicit_offsets is not None:
+        windows["implicit_offsets"] = args.implicit_offsets
+    if args.pseudolabel_window is not None:
+        if len(args.pseudolabel_window) != 2:
+            raise InputError(f"--pseudolabel-window: expected two integers B,A, got {_csv(args.pseudolabel_window)}")
+        windows["pseudolabel_before"], windows["pseudolabel_after"] = args.pseudolabel_window
+    if windows:
+        over["windows"] = windows
+    try:
+        cfg = load_config(ExtractConfig, args.config) if args.config else ExtractConfig()
+        return replace_config(cfg, over, "extract option") if over else cfg
+    except ConfigError as exc:
+        raise InputError(str(exc)) from None
 
 
 def run(args) -> int:
-    from skyeye_core.data import ExtractConfig, WindowConfig, parse_shard
+    from skyeye_core.data import parse_shard
     from skyeye_core.errors import InputError
     from skyeye_ros.extract import extract, merge
 
@@ -60,8 +115,7 @@ def run(args) -> int:
         return 0
     if not args.bags:
         raise InputError("no BAG given; expected one or more bags (or --merge)")
-    if len(args.pseudolabel_window) != 2:
-        raise InputError(f"--pseudolabel-window: expected two integers B,A, got {args.pseudolabel_window}")
+    cfg = config_from_args(args)
     T = None
     if args.T_base_cam:
         import numpy as np
@@ -75,17 +129,6 @@ def run(args) -> int:
         T = make_T(rpy_to_R(r, p, yw), np.array([x, y, z]))
     if args.workers < 1:
         raise InputError(f"--workers {args.workers}: expected >= 1")
-    try:
-        cfg = ExtractConfig(
-            size_wh=args.size, every=args.every, label_tolerance_ms=args.label_tolerance_ms,
-            gt_tolerance_ms=args.gt_tolerance_ms, scene_gap_s=args.scene_gap_s, odom_max_gap_s=args.odom_max_gap_s,
-            allow_intrinsics_change=args.allow_intrinsics_change, require_labels=not args.allow_unlabelled,
-            png_compression=args.png_compression,
-            windows=WindowConfig(args.implicit_offsets, *args.pseudolabel_window),
-        )
-    except ValueError as exc:
-        raise InputError(f"bad option: {exc}") from None
     extract(args.bags, args.out, topics=args.topics, config=cfg, shard=parse_shard(args.shard) if args.shard else None,
-            workers=args.workers, overwrite=args.overwrite, grid=args.grid, T_base_cam=T, intrinsics_from=args.intrinsics,
-            progress=not args.no_progress)
+            workers=args.workers, overwrite=args.overwrite, T_base_cam=T, progress=not args.no_progress)
     return 0

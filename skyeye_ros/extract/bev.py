@@ -1,8 +1,9 @@
 """BEV ground truth from an OccupancyGrid onto the extract's grid.
 
 The grid of a BEV GT message is recognised from its resolution and size (``paper`` or
-``lite``, :data:`skyeye_core.model.config.NAMED_GRIDS` extents); a GT twice as fine as the
-extract grid is downsampled by a majority vote over 2 x 2 cells (unknown cells do not vote).
+``lite``, :data:`skyeye_core.geometry.NAMED_GRIDS` extents); a GT twice as fine as the
+extract grid is downsampled by a majority vote over 2 x 2 cells (unknown cells do not vote,
+:func:`skyeye_core.labels.downsample_labels`).
 """
 
 from __future__ import annotations
@@ -10,11 +11,10 @@ from __future__ import annotations
 import numpy as np
 
 from skyeye_core.errors import InputError
-from skyeye_core.geometry import LITE_GRID, PAPER_GRID, R_CAM_OCCGRID, GridSpec
+from skyeye_core.geometry import LITE_GRID, NAMED_GRIDS, PAPER_GRID, R_CAM_OCCGRID, GridSpec
+from skyeye_core.labels import downsample_labels
 
-__all__ = ["NAMED_GRIDS", "grid_of_occupancy", "downsample_labels", "bev_to_grid"]
-
-NAMED_GRIDS: dict[str, GridSpec] = {"paper": PAPER_GRID, "lite": LITE_GRID}
+__all__ = ["grid_of_occupancy", "bev_to_grid"]
 
 
 def grid_of_occupancy(info: dict) -> str:
@@ -31,27 +31,6 @@ def grid_of_occupancy(info: dict) -> str:
             return name
     raise InputError(f"bev_gt OccupancyGrid {info['width']}x{info['height']} cells of {info['resolution']:.6f} m matches "
                      f"no known grid; expected paper {PAPER_GRID.bev_shape_zx} or lite {LITE_GRID.bev_shape_zx}")
-
-
-def downsample_labels(labels: np.ndarray, factor: int, num_classes: int = 256, ignore: int = 255) -> np.ndarray:
-    """Majority vote over ``factor x factor`` blocks of a (Z, X) uint8 id map (ties: lowest id).
-
-    Cells equal to ``ignore`` do not vote; an all-``ignore`` block stays ``ignore``.
-    """
-    z, x = labels.shape
-    if z % factor or x % factor:
-        raise ValueError(f"downsample_labels: {labels.shape} not divisible by {factor}")
-    blocks = labels.reshape(z // factor, factor, x // factor, factor).transpose(0, 2, 1, 3).reshape(z // factor, x // factor, -1)
-    ids = np.unique(labels)
-    ids = ids[ids != ignore]
-    out = np.full(blocks.shape[:2], ignore, dtype=np.uint8)
-    best = np.zeros(blocks.shape[:2], dtype=np.int64)
-    for c in ids:  # ascending: strict > keeps the lowest id on ties
-        n = np.sum(blocks == c, axis=2)
-        better = n > best
-        out[better] = c
-        best[better] = n[better]
-    return out
 
 
 def bev_to_grid(bev_zx: np.ndarray, info: dict, grid: GridSpec) -> np.ndarray:

@@ -29,11 +29,10 @@ from skyeye_core.data import (
 from skyeye_core.data.extract import SCHEMA_VERSION
 from skyeye_core.data.manifest import build_manifest
 from skyeye_core.errors import InputError
-from skyeye_core.geometry import resize_intrinsics
+from skyeye_core.geometry import NAMED_GRIDS, resize_intrinsics
 from skyeye_core.progress import progress
 
 from ..bag import is_salvageable, load_topic_map, lookup_transform, resolve_bag_path
-from .bev import NAMED_GRIDS
 from .frames import FrameJobs, write_bag_frames
 from .index import BagScan, scan_bag
 
@@ -73,21 +72,19 @@ def _progress(total: int | None, desc: str, enabled: bool):
 
 def extract(bags: list[str | Path], out: str | Path, topics: str | Path | None = None,
             config: ExtractConfig | None = None, shard: tuple[int, int] | None = None, workers: int = 1,
-            overwrite: bool = False, grid: str | None = None, T_base_cam: np.ndarray | None = None,
-            intrinsics_from: str = "P", progress: bool = True, log=print) -> ExtractResult:
+            overwrite: bool = False, T_base_cam: np.ndarray | None = None, progress: bool = True,
+            log=print) -> ExtractResult:
     """Extract frames, poses, labels and windows from ``bags`` into ``out``.
 
     Args:
         bags: rosbag2 directories / .mcap / ROS 1 .bag files; each bag starts a new scene.
         out: extract directory (staged in ``out.partial``; with ``shard`` in ``out.shard-i-of-n``).
         topics: topic map YAML (None: msg_configs/topics_default.yaml).
-        config: synchronisation, size, subsampling and window options (None: ``ExtractConfig()``).
+        config: synchronisation, size, subsampling, grid, intrinsics and window options (None:
+            ``ExtractConfig()``; ``skyeye extract --config YAML`` loads one).
         shard: ``(i, n)``: write only the i-th of n contiguous blocks of frames.
         workers: threads that decode/resize/encode frames.
-        grid: ``paper`` or ``lite`` for bev_gt/ and pseudolabels/ (default: the grid of the
-            bag's BEV GT, else paper).
         T_base_cam: (4, 4) extrinsics overriding ``/tf_static``.
-        intrinsics_from: ``P`` (rectified projection) or ``K`` of CameraInfo.
         log: where summary lines go.
     Raises:
         InputError: missing roles, no usable odometry, changing intrinsics, bad extrinsics, ...
@@ -96,10 +93,7 @@ def extract(bags: list[str | Path], out: str | Path, topics: str | Path | None =
     bags = [Path(b) for b in bags]
     if not bags:
         raise InputError("no bag given; expected one or more rosbag2 directories or .mcap/.bag files")
-    if grid is not None and grid not in NAMED_GRIDS:
-        raise InputError(f"--grid {grid!r}: expected one of {sorted(NAMED_GRIDS)}")
-    if intrinsics_from not in ("P", "K"):
-        raise InputError(f"intrinsics_from {intrinsics_from!r}: expected P or K")
+    grid, intrinsics_from = config.grid, config.intrinsics_from
     for b in bags:
         if not is_salvageable(b):
             resolve_bag_path(b)  # InputError for a path that is not a bag, before any progress output
@@ -110,7 +104,7 @@ def extract(bags: list[str | Path], out: str | Path, topics: str | Path | None =
         "schema_version": SCHEMA_VERSION,
         "bags": [{"path": str(b), "bytes": _bag_size(b)} for b in bags],
         "topic_map": {**tm.roles(), "base_frame": tm.base_frame, "camera_frame": tm.camera_frame},
-        "options": config_to_dict(config),
+        "options": {k: v for k, v in config_to_dict(config).items() if k not in ("grid", "intrinsics_from")},
         "grid": grid,
         "intrinsics_from": intrinsics_from,
         "T_base_cam_override": None if T_base_cam is None else np.asarray(T_base_cam).reshape(16).tolist(),

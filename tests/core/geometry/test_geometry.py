@@ -207,3 +207,25 @@ def test_levelled_frame_of_a_pitched_camera():
     # a ground point 10 m ahead is 1.55 m below (y) and 10 m ahead (z) in the levelled frame
     p = transform_points(inv_T(L), [[13.0, 4.0, 0.0]])[0]
     assert np.allclose(p, [0.0, 1.55, 10.0])
+
+
+def test_T_cam0_cami_carries_a_point_seen_from_camera_i_into_camera_0():
+    from skyeye_core.geometry import T_cam0_cami
+
+    # camera i is 2 m ahead of camera 0: a point 8 m ahead of camera i is 10 m ahead of camera 0
+    T_odom_cam0, T_odom_cami = np.eye(4), make_T(np.eye(3), [0, 0, 2.0])
+    assert np.allclose(transform_points(T_cam0_cami(T_odom_cam0, T_odom_cami), [[0, 0, 8.0]]), [[0, 0, 10.0]])
+    assert np.allclose(T_cam0_cami(T_odom_cam0, T_odom_cami) @ relative_T_cami_cam0(T_odom_cam0, T_odom_cami),
+                       np.eye(4))
+
+
+def test_levelled_grid_of_a_camera_pitched_down_puts_a_ground_point_at_camera_height():
+    from skyeye_core.geometry import levelled_T_grid_cam
+
+    a = np.deg2rad(-10.0)  # pitched 10 deg down about optical x
+    R_pitch = np.array([[1, 0, 0], [0, np.cos(a), -np.sin(a)], [0, np.sin(a), np.cos(a)]])
+    T_odom_cam = make_T(R_BASE_CAM_OPTICAL @ R_pitch, [3.0, 4.0, 1.55])
+    T_grid_cam = levelled_T_grid_cam(T_odom_cam)
+    assert np.allclose(T_grid_cam[:3, 3], 0.0)  # a rotation only
+    ground_in_cam = transform_points(inv_T(T_odom_cam), [[13.0, 4.0, 0.0]])
+    assert np.allclose(transform_points(T_grid_cam, ground_in_cam), [[0.0, 1.55, 10.0]])
