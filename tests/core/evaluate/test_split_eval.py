@@ -135,21 +135,73 @@ def test_car_cells_in_ipm_gt_exist(tiny):
     assert np.any(Extract(tiny).bev_gt(0) == bev_id("car"))
 
 
-def test_checkpoint_is_loaded_resized_and_scored(tiny, tmp_path):
-    import dataclasses
+TINY_PROFILE = {
+    "name": "tiny", "image_wh": [128, 96],
+    "grid": GRID.to_dict(),
+    "encoder": {"backbone": "mobilenet_v3_small", "neck_channels": 16, "fusion_channels": 8, "out_channels": 8},
+    "lifting": {"depth_bins": 10, "depth_hidden": 8, "conv3d_channels": [8, 8], "sampler": "separable"},
+}
 
+
+@pytest.fixture(scope="module")
+def tiny_ckpt(tmp_path_factory):
+    """A tiny (untrained) network on the test GRID saved as RUN/last.pt."""
     import torch
 
     from skyeye_core.model.checkpoint import save_checkpoint
-    from skyeye_core.model.config import load_profile
+    from skyeye_core.model.config import profile_from_dict
     from skyeye_core.model.skyeye import SkyEyeNet
 
     torch.manual_seed(0)
-    cfg = dataclasses.replace(load_profile("lite"), image_wh=(128, 64), grid=GRID)
-    net = SkyEyeNet(cfg)
-    ckpt = save_checkpoint(tmp_path / "run" / "last.pt", net)
-    res = evaluate(ckpt, tiny, max_frames=2)
-    assert res["model"]["name"] == "run" and res["model"]["image_wh"] == [128, 64]
+    net = SkyEyeNet(profile_from_dict(TINY_PROFILE))
+    return save_checkpoint(tmp_path_factory.mktemp("ck") / "run" / "last.pt", net)
+
+
+def test_checkpoint_is_loaded_resized_and_scored(tiny, tiny_ckpt):
+    res = evaluate(tiny_ckpt, tiny, max_frames=2)
+    assert res["model"]["name"] == "run" and res["model"]["image_wh"] == [128, 96]
     assert res["metrics"]["frames"] == 2 and res["metrics"]["cells"] > 0
     assert 0.0 <= res["metrics"]["miou"] <= 100.0
     assert res["metrics"]["coverage"] == pytest.approx(1.0)  # argmax predicts a class on every cell
+
+
+def _constant_onnx(path, class_id: int):
+    """A contract-conforming ONNX graph on GRID whose classes ignore the input (all ``class_id``)."""
+    import onnx
+    from onnx import TensorProto, helper
+
+    from skyeye_core.export import METADATA_KEY, ModelMetadata
+
+    z, x = GRID.bev_shape_zx
+    nodes = [helper.make_node("Constant", [], ["bev_classes"],
+                              value=helper.make_tensor("c", TensorProto.UINT8, [1, z, x], [class_id] * (z * x))),
+             helper.make_node("Constant", [], ["bev_confidence"],
+                              value=helper.make_tensor("f", TensorProto.FLOAT, [1, z, x], [1.0] * (z * x)))]
+    graph = helper.make_graph(
+        nodes, "const",
+        [helper.make_tensor_value_info("image", TensorProto.UINT8, [1, "H", "W", 3]),
+         helper.make_tensor_value_info("intrinsics", TensorProto.FLOAT, [1, 3, 3])],
+        [helper.make_tensor_value_info("bev_classes", TensorProto.UINT8, [1, z, x]),
+         helper.make_tensor_value_info("bev_confidence", TensorProto.FLOAT, [1, z, x])])
+    model = helper.make_model(graph, opset_imports=[helper.make_opsetid("", 17)])
+    model.ir_version = 9
+    helper.set_model_props(model, {METADATA_KEY: ModelMetadata(grid=GRID, image_wh=(W, H), profile="const").to_json()})
+    onnx.save(model, str(path))
+    return path
+
+
+def test_onnx_model_that_says_road_everywhere_scores_road_share(tiny, tmp_path, capsys):
+    from skyeye_core.data.extract import Extract
+
+    onnx_path = _constant_onnx(tmp_path / "road.onnx", bev_id("road"))
+    ex = Extract(tiny)
+    gts = np.stack([ex.bev_gt(i) for i in range(len(ex))])
+    known = gts != 255
+    road_share = 100.0 * np.count_nonzero(gts == bev_id("road")) / np.count_nonzero(known)
+    js = tmp_path / "r.json"
+    assert main(["evaluate", str(onnx_path), str(tiny), "--json", str(js), "--no-progress"]) == 0
+    res = json.loads(js.read_text())
+    assert res["model"]["name"] == "road" and res["model"]["profile"] == "const"
+    assert res["metrics"]["per_class"]["road"] == pytest.approx(road_share, abs=1e-3)  # TP = road, FP = the rest
+    assert res["metrics"]["per_class"]["car"] == 0.0 and res["metrics"]["present"]["car"]
+    assert "| road |" in capsys.readouterr().out
