@@ -87,6 +87,10 @@ def kitti360_to_fv(label_ids: np.ndarray) -> np.ndarray:
         if a.size and (a.min() < 0 or a.max() > 255):
             raise ValueError(f"KITTI-360 label ids must lie in 0..255, found {int(a.min())}..{int(a.max())}")
         a = a.astype(np.uint8)
+    if a.ndim == 2 and a.size:
+        import cv2  # table lookup ~8x faster than numpy fancy indexing on a 1408x376 image
+
+        return cv2.LUT(np.ascontiguousarray(a), KITTI360_TO_FV)
     return KITTI360_TO_FV[a]
 
 
