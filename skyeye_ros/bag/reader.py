@@ -134,7 +134,21 @@ def _lenient_reader_class():
     return LenientAnyReader
 
 
-class BagReader:
+class StreamSummary:
+    """``duration_s`` and ``message_count`` of a reader with ``start_ns``, ``end_ns`` and ``topics``."""
+
+    @property
+    def duration_s(self) -> float:
+        """``(end_ns - start_ns) / 1e9`` seconds."""
+        return (self.end_ns - self.start_ns) / 1e9
+
+    @property
+    def message_count(self) -> int:
+        """Messages over all topics."""
+        return sum(t.count for t in self.topics.values())
+
+
+class BagReader(StreamSummary):
     """Context manager over one or more bags read as one time-ordered stream.
 
     Args:
@@ -253,15 +267,6 @@ class BagReader:
     def end_ns(self) -> int:
         """Log time just after the latest message, as rosbags reports it (0 for an empty bag)."""
         return int(self._check_open().end_time) if self.message_count else 0
-
-    @property
-    def duration_s(self) -> float:
-        """``(end_ns - start_ns) / 1e9`` seconds."""
-        return (self.end_ns - self.start_ns) / 1e9
-
-    @property
-    def message_count(self) -> int:
-        return sum(t.count for t in self.topics.values())
 
     def require_topics(self, topics: Iterable[str]) -> None:
         """InputError naming the first topic the bags lack, with the topics present."""

@@ -20,7 +20,7 @@ from pathlib import Path
 
 from skyeye_core.errors import InputError
 
-from .reader import BagReader, TopicInfo
+from .reader import BagReader, StreamSummary, TopicInfo
 from .typestore import typestore
 
 __all__ = ["MCAP_MAGIC", "SalvageReader", "mcap_files", "is_salvageable", "open_bag"]
@@ -95,7 +95,7 @@ class _Buf:
         return self.read(self.u32()).decode("utf-8", errors="replace")
 
 
-class SalvageReader:
+class SalvageReader(StreamSummary):
     """Linear scan of the MCAP file(s) of one bag, up to the first damage.
 
     Messages stream in file order (time order for rosbag2 recordings); nothing is held in
@@ -124,14 +124,6 @@ class SalvageReader:
         self.topics = {t: TopicInfo(mt, n) for t, (mt, n) in sorted(counts.items())}
         self.start_ns = int(lo) if lo is not None else 0
         self.end_ns = int(hi) + 1 if hi is not None else 0
-
-    @property
-    def duration_s(self) -> float:
-        return (self.end_ns - self.start_ns) / 1e9
-
-    @property
-    def message_count(self) -> int:
-        return sum(t.count for t in self.topics.values())
 
     def __enter__(self) -> SalvageReader:
         return self
