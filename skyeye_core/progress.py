@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import sys
 import time
-from collections.abc import Iterable, Iterator
+from collections.abc import Callable, Iterable, Iterator
 from typing import Any, TextIO
 
 __all__ = ["PlainProgress", "progress", "PLAIN_INTERVAL_S"]
@@ -33,7 +33,8 @@ class PlainProgress:
 
     def __init__(self, iterable: Iterable | None = None, total: int | None = None, desc: str = "",
                  unit: str = "it", disable: bool = False, file: TextIO | None = None,
-                 interval_s: float = PLAIN_INTERVAL_S, initial: int = 0, clock=time.monotonic) -> None:
+                 interval_s: float = PLAIN_INTERVAL_S, initial: int = 0,
+                 clock: Callable[[], float] = time.monotonic) -> None:
         self.iterable = iterable
         if total is None and iterable is not None and hasattr(iterable, "__len__"):
             total = len(iterable)  # type: ignore[arg-type]

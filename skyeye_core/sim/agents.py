@@ -9,6 +9,7 @@ another vehicle.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -188,7 +189,7 @@ class _Pool:
         self.always = np.append(self.always, always)
         self.circles.append((circles, rad))
 
-    def collides(self, xy: np.ndarray, reach: float, circles_fn, rad: float, seen: np.ndarray) -> bool:
+    def collides(self, xy: np.ndarray, reach: float, circles_fn: Callable[[], np.ndarray], rad: float, seen: np.ndarray) -> bool:
         """Whether a trajectory comes closer to an accepted one than their circle covers allow.
 
         Only times in ``seen`` (T,) count, except against entries added with ``always`` (the ego).

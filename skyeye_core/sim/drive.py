@@ -32,7 +32,7 @@ _MAX_SIDE = 8192
 _MIN_SIDE = 8
 
 
-def check_image_wh(image_wh) -> tuple[int, int]:
+def check_image_wh(image_wh: tuple[int, int] | list[int]) -> tuple[int, int]:
     """Validate an image size (W, H) against what the KITTI-360 intrinsics scaling supports."""
     try:
         w, h = (int(v) for v in image_wh)
@@ -47,7 +47,7 @@ def check_image_wh(image_wh) -> tuple[int, int]:
     return w, h
 
 
-def camera_K(image_wh) -> np.ndarray:
+def camera_K(image_wh: tuple[int, int]) -> np.ndarray:
     """Intrinsics (3, 3) of the simulated camera at image size (W, H)."""
     w, h = check_image_wh(image_wh)
     return scale_intrinsics(KITTI360_K, w / KITTI360_WH[0], h / KITTI360_WH[1])
@@ -116,7 +116,7 @@ def _pose(xy: np.ndarray, yaw: float) -> np.ndarray:
     return make_T(rpy_to_R(0.0, 0.0, yaw), [xy[0], xy[1], 0.0])
 
 
-def simulate_drive(seed: int, num_frames: int, image_wh, pitch_deg: float = 0.0, config: SimConfig | None = None,
+def simulate_drive(seed: int, num_frames: int, image_wh: tuple[int, int], pitch_deg: float = 0.0, config: SimConfig | None = None,
                    world: World | None = None, grid: GridSpec = PAPER_GRID) -> Drive:
     """Plan a drive of ``num_frames`` frames at ``config.drive.rate_hz`` through the town of ``seed``.
 

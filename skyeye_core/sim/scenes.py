@@ -21,7 +21,8 @@ from .world import World
 __all__ = ["flat_world", "box_prim", "parked_car"]
 
 
-def box_prim(center_xy, half_lwh, yaw: float = 0.0, cls: str = "building", colour=(0.7, 0.6, 0.5)) -> Prims:
+def box_prim(center_xy: tuple[float, float], half_lwh: tuple[float, float, float], yaw: float = 0.0,
+             cls: str = "building", colour: tuple[float, float, float] = (0.7, 0.6, 0.5)) -> Prims:
     """An upright box standing on the ground: centre (x, y), half extents (hl, hw, hh), yaw rad."""
     hl, hw, hh = half_lwh
     mat = Material.FACADE if cls == "building" else Material.PAINT
@@ -30,7 +31,7 @@ def box_prim(center_xy, half_lwh, yaw: float = 0.0, cls: str = "building", colou
     return p
 
 
-def parked_car(center_xy, yaw: float, seed: int = 0) -> tuple[Prims, Footprints]:
+def parked_car(center_xy: tuple[float, float], yaw: float, seed: int = 0) -> tuple[Prims, Footprints]:
     """A car template placed at ``center_xy`` with heading ``yaw`` and its BEV footprint."""
     tpl, (L, W) = car_template(np.random.default_rng(seed))
     p = tpl.placed(np.asarray(center_xy, dtype=np.float64)[None], np.array([yaw]))

@@ -132,7 +132,9 @@ def _facade(lx, ly, u, v, span, top, half, colour, param, fp, tex, oid, sh) -> n
     return out.astype(_F32, copy=False)
 
 
-def object_albedo(material: int, lx, ly, lz, face, half, colour, param, fp, tex: NoiseTexture, oid) -> np.ndarray:
+def object_albedo(material: int, lx: np.ndarray, ly: np.ndarray, lz: np.ndarray, face: np.ndarray, half: np.ndarray,
+                  colour: np.ndarray, param: np.ndarray, fp: np.ndarray, tex: NoiseTexture,
+                  oid: np.ndarray) -> np.ndarray:
     """Albedo (N, 3) of one material's hits in object-local coordinates (metres)."""
     n = lx.shape[0]
     sh = (oid % 97).astype(_F32) * 3.7  # per-object texture offset
