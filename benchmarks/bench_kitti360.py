@@ -44,11 +44,26 @@ print(json.dumps({"frames_per_s": s["frames_per_s"], "seconds": s["seconds"], "w
 """
 
 
+_EXTRACT = """
+import json, resource, sys, time
+from skyeye_core.data import ExtractConfig
+from skyeye_ros.extract import extract
+bag, out, w, h = sys.argv[1], sys.argv[2], int(sys.argv[3]), int(sys.argv[4])
+t = time.perf_counter()
+r = extract([bag], out, topics=sys.argv[5], config=ExtractConfig(size_wh=(w, h)), workers=2, progress=False,
+            log=lambda *a: None)
+wall = time.perf_counter() - t
+ru = resource.getrusage(resource.RUSAGE_SELF)
+print(json.dumps({"frames": r.num_frames, "wall_s": round(wall, 2), "frames_per_s": round(r.num_frames / wall, 1),
+                  "cpu_ms_per_frame": round((ru.ru_utime + ru.ru_stime) * 1000 / r.num_frames, 1)}))
+"""
+
+
 def _dir_mb(p: Path) -> float:
     return sum(f.stat().st_size for f in p.rglob("*") if f.is_file()) / 1e6
 
 
-def convert(root: Path, seq: str, out: Path, **kw) -> dict:
+def convert(root: Path, seq: str, out: Path, keep: bool = False, **kw) -> dict:
     shutil.rmtree(out, ignore_errors=True)
     args = {"root": str(root), "sequence": seq, "out": str(out), **kw}
     env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
@@ -60,6 +75,21 @@ def convert(root: Path, seq: str, out: Path, **kw) -> dict:
     r["bag_mb"] = round(_dir_mb(out), 1)
     r["bag_mb_per_frame"] = round(r["bag_mb"] / max(r["written"], 1), 3)
     r["options"] = {k: v for k, v in kw.items()}
+    if not keep:
+        shutil.rmtree(out, ignore_errors=True)
+    return r
+
+
+def extract_run(bag: Path, out: Path, wh: tuple[int, int]) -> dict:
+    shutil.rmtree(out, ignore_errors=True)
+    env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
+    res = subprocess.run([sys.executable, "-c", _EXTRACT, str(bag), str(out), str(wh[0]), str(wh[1]),
+                          str(REPO / "msg_configs" / "kitti360.yaml")], cwd=REPO, env=env, check=True,
+                         capture_output=True, text=True)
+    r = json.loads(res.stdout.strip().splitlines()[-1])
+    r["extract_mb"] = round(_dir_mb(out), 1)
+    r["extract_mb_per_frame"] = round(r["extract_mb"] / max(r["frames"], 1), 3)
+    r["loadavg"] = [round(v, 2) for v in os.getloadavg()]
     shutil.rmtree(out, ignore_errors=True)
     return r
 
@@ -103,13 +133,20 @@ def main() -> int:
         r["loadavg"] = [round(v, 2) for v in os.getloadavg()]
         runs[name] = r
         print(name, json.dumps(r), flush=True)
+    convert(root, SEQ, out, keep=True, compressed=True, workers=2)
+    extracts = {}
+    for wh in ((704, 192), (1408, 384)):
+        extracts[f"{wh[0]}x{wh[1]}"] = extract_run(out, cache / "ex", wh)
+        print("extract", wh, json.dumps(extracts[f"{wh[0]}x{wh[1]}"]), flush=True)
+    shutil.rmtree(out, ignore_errors=True)
     rep = {
         "date": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
         "machine": f"2-core CPU dev box ({platform.processor() or platform.machine()}, {os.cpu_count()} cpus)",
         "command": "skyeye kitti360-to-bag ROOT --sequence SEQ --out BAG [--compressed] [--size WxH]",
         "input": {"frames": args.frames, "distinct_rendered": args.distinct, "size": "1408x376", "noise_sigma": args.noise,
                   "mean_png_mb": round(png_mb, 3), "labelled": "all", "unposed_every": 10},
-        "target_frames_per_s": 30, "runs": runs, "loadavg_end": [round(v, 2) for v in os.getloadavg()],
+        "target_frames_per_s": 30, "runs": runs,
+        "extract_of_the_compressed_bag": extracts, "loadavg_end": [round(v, 2) for v in os.getloadavg()],
     }
     Path(args.out).write_text(json.dumps(rep, indent=1) + "\n")
     print(f"-> {args.out}")
