@@ -24,5 +24,12 @@ skyeye_bev:
     num_threads: 0                   # onnxruntime intra-op threads (0 = its default)
     prefer_gpu: true                 # CUDA execution provider when available
     diagnostics_period_s: 1.0        # /diagnostics period, seconds
+    fuse: false                      # fuse frames with odometry: bev/fused_map + bev/fused_costmap in the odom frame
+    odom_topic: /odom                # nav_msgs/Odometry (odom -> base_link); camera pose in base_link = camera_to_grid_frame_xyz/rpy
+    odom_frame: odom                 # expected Odometry header.frame_id ("" accepts any)
+    odom_max_gap_s: 0.25             # interpolate only between odometry samples at most this far apart (never extrapolate)
+    odom_wait_s: 0.05                # wait this long for odometry newer than the image stamp
+    odom_max_jump_m: 5.0             # an odometry step longer than this resets the fused map
+    fusion_config: ""                # FusionConfig YAML (size_m, centre_ahead_m, decay_static, decay_dynamic, min_confidence); "" = defaults
     # QoS overrides (ROS 2 standard), e.g. for a reliable-only camera driver:
     # qos_overrides./camera/image_raw.subscription.reliability: reliable

@@ -27,6 +27,7 @@ from skyeye_core.errors import InputError
 from skyeye_core.geometry import make_K
 
 from .diagnostics import NodeStats, diagnostic_array
+from .fusion_output import NodeFusion
 from .grid_publish import GridEncoder
 from .inputs import Frame, frame_from_compressed, frame_from_image, intrinsics_from_camera_info
 from .params import PARAM_SPECS, NodeParams, declare_parameters, params_from_values, validate_parameter
@@ -44,6 +45,8 @@ INFO_TOPIC = "camera_info"
 SEMANTIC_TOPIC = "bev/semantic_grid"
 OCCUPANCY_TOPIC = "bev/occupancy_grid"
 COLOR_TOPIC = "bev/color"
+FUSED_MAP_TOPIC = "bev/fused_map"
+FUSED_COSTMAP_TOPIC = "bev/fused_costmap"
 DIAGNOSTICS_TOPIC = "/diagnostics"
 
 # Inputs: best effort, depth 1, so stale frames are dropped in DDS and never queue.
@@ -62,6 +65,11 @@ COLOR_QOS = QoSProfile(
     durability=DurabilityPolicy.VOLATILE,
 )
 DIAGNOSTICS_QOS = QoSProfile(depth=10)
+# Odometry: best effort (matches reliable publishers too), a deep queue so samples are not lost while busy.
+ODOM_QOS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST, depth=50, reliability=ReliabilityPolicy.BEST_EFFORT,
+    durability=DurabilityPolicy.VOLATILE,
+)
 
 _SUCCESS = TransitionCallbackReturn.SUCCESS
 _FAILURE = TransitionCallbackReturn.FAILURE
@@ -91,6 +99,7 @@ class SkyEyeBevNode(LifecycleNode):
         self._diag_timer = None
         self._last_stamp = None
         self._warned: set = set()
+        self._fusion: Optional[NodeFusion] = None
 
     # ---- parameters ----------------------------------------------------------------
     @property
@@ -122,13 +131,14 @@ class SkyEyeBevNode(LifecycleNode):
             params = params_from_values({s.name: self.get_parameter(s.name).value for s in PARAM_SPECS})
             model = OnnxBevModel(params.model, num_threads=params.num_threads, prefer_gpu=params.prefer_gpu)
             encoder = GridEncoder(model.metadata, params)
-        except InputError as exc:
+            fusion = NodeFusion(params, encoder, self.get_logger().warning) if params.fuse else None
+        except (InputError, ValueError) as exc:
             self.get_logger().error(f"cannot configure: {exc}")
             return _FAILURE
         except Exception as exc:  # noqa: BLE001 - rclpy would swallow it silently
             self.get_logger().error(f"cannot configure: unexpected {type(exc).__name__}: {exc}")
             return _FAILURE
-        self.params, self.model, self._encoder = params, model, encoder
+        self.params, self.model, self._encoder, self._fusion = params, model, encoder, fusion
         qos_opts = QoSOverridingOptions.with_default_policies
         self._pubs["semantic"] = self.create_lifecycle_publisher(
             OccupancyGrid, SEMANTIC_TOPIC, GRID_QOS, qos_overriding_options=qos_opts())
@@ -137,6 +147,10 @@ class SkyEyeBevNode(LifecycleNode):
         if params.publish_color:
             self._pubs["color"] = self.create_lifecycle_publisher(
                 Image, COLOR_TOPIC, COLOR_QOS, qos_overriding_options=qos_opts())
+        if fusion is not None:
+            for key, topic in (("fused_map", FUSED_MAP_TOPIC), ("fused_costmap", FUSED_COSTMAP_TOPIC)):
+                self._pubs[key] = self.create_lifecycle_publisher(
+                    OccupancyGrid, topic, GRID_QOS, qos_overriding_options=qos_opts())
         self._pubs["diagnostics"] = self.create_lifecycle_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC, DIAGNOSTICS_QOS)
         self.stats.reset()
         md = model.metadata
@@ -145,6 +159,8 @@ class SkyEyeBevNode(LifecycleNode):
             f"BEV {md.grid.bev_shape_zx[0]}x{md.grid.bev_shape_zx[1]} cells of {md.grid.bev_cell_m:.4f} m, "
             f"{len(md.class_names)} classes, provider {model.provider}; output frame "
             f"{params.grid_frame or '<image optical frame>'}"
+            + (f"; fusing with {params.odom_topic} into a {fusion.map.window.n}x{fusion.map.window.n} map in "
+               f"{params.odom_frame or 'the odometry frame'}" if fusion is not None else "")
         )
         return super().on_configure(state)
 
@@ -179,6 +195,13 @@ class SkyEyeBevNode(LifecycleNode):
         if p.intrinsics_source == "camera_info":
             self._subs.append(self.create_subscription(
                 CameraInfo, INFO_TOPIC, self._on_camera_info, SENSOR_QOS, qos_overriding_options=qos_opts()))
+        if self._fusion is not None:
+            from nav_msgs.msg import Odometry
+
+            odom_topic = self.resolve_topic_name(p.odom_topic)
+            self._subs.append(self.create_subscription(
+                Odometry, odom_topic, lambda m: self._fusion.on_odometry(m, odom_topic), ODOM_QOS,
+                qos_overriding_options=qos_opts()))
         self._worker = Worker(self._slot, self._process, self._on_worker_error)
         self._worker.start()
         self._diag_timer = self.create_timer(p.diagnostics_period_s, self._publish_diagnostics)
@@ -233,6 +256,8 @@ class SkyEyeBevNode(LifecycleNode):
             self._worker = None
         self._slot.clear()
         self._cache.clear()
+        if self._fusion is not None:
+            self._fusion.buffer.clear()
 
     def _release(self) -> None:
         for pub in self._pubs.values():
@@ -240,6 +265,7 @@ class SkyEyeBevNode(LifecycleNode):
         self._pubs.clear()
         self.model = None
         self._encoder = None
+        self._fusion = None
 
     # ---- callbacks (executor thread): convert and hand over, nothing else -----------
     def _on_image(self, msg, topic: str, to_frame) -> None:
@@ -284,6 +310,11 @@ class SkyEyeBevNode(LifecycleNode):
             self._pubs["occupancy"].publish(msgs.occupancy)
             if msgs.color is not None:
                 self._pubs["color"].publish(msgs.color)
+            if self._fusion is not None:
+                fused = self._fusion.fuse(result.classes, result.confidence, frame.stamp, frame.stamp_ns)
+                if fused is not None:
+                    self._pubs["fused_map"].publish(fused[0])
+                    self._pubs["fused_costmap"].publish(fused[1])
         except FrameRejected as exc:
             self._reject(exc.reason, str(exc))
             return
@@ -332,4 +363,8 @@ class SkyEyeBevNode(LifecycleNode):
             "info_sync": p.info_sync if p.intrinsics_source == "camera_info" else "parameters",
         })
         stamp = self._last_stamp if self._last_stamp is not None else self.get_clock().now().to_msg()
-        pub.publish(diagnostic_array(snap, f"{self.get_name()}: bev inference", self.get_fully_qualified_name(), stamp))
+        extra = ()
+        if self._fusion is not None:
+            extra = ((f"{self.get_name()}: fusion", *self._fusion.snapshot()),)
+        pub.publish(diagnostic_array(snap, f"{self.get_name()}: bev inference", self.get_fully_qualified_name(), stamp,
+                                     extra))

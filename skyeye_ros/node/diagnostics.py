@@ -140,17 +140,18 @@ def _fmt(value) -> str:
     return str(value)
 
 
-def diagnostic_array(snap: StatsSnapshot, name: str, hardware_id: str, stamp) -> "object":
-    """``diagnostic_msgs/DiagnosticArray`` with one status for ``snap`` stamped ``stamp``."""
+def diagnostic_array(snap: StatsSnapshot, name: str, hardware_id: str, stamp,
+                     extra_statuses: tuple = ()) -> "object":
+    """``diagnostic_msgs/DiagnosticArray`` with one status for ``snap`` stamped ``stamp``, plus one status per
+    ``(name, level, message, values)`` of ``extra_statuses`` (the fusion status)."""
     from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 
-    status = DiagnosticStatus(
-        level=bytes([snap.level]),
-        name=name,
-        message=snap.message,
-        hardware_id=hardware_id,
-        values=[KeyValue(key=str(k), value=_fmt(v)) for k, v in snap.items()],
-    )
-    array = DiagnosticArray(status=[status])
+    def status(st_name, level, message, values):
+        return DiagnosticStatus(level=bytes([level]), name=st_name, message=message, hardware_id=hardware_id,
+                                values=[KeyValue(key=str(k), value=_fmt(v)) for k, v in values.items()])
+
+    statuses = [status(name, snap.level, snap.message, snap)]
+    statuses += [status(*extra) for extra in extra_statuses]
+    array = DiagnosticArray(status=statuses)
     array.header.stamp = stamp
     return array

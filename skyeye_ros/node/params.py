@@ -72,6 +72,19 @@ PARAM_SPECS: tuple[ParamSpec, ...] = (
     ParamSpec("prefer_gpu", True, "Use the CUDA execution provider when this onnxruntime build has it."),
     ParamSpec("diagnostics_period_s", 1.0, "Period of the /diagnostics status, seconds.", min_value=0.05,
               max_value=60.0),
+    ParamSpec("fuse", False, "Fuse the frames over time with odometry into a local map in the odom frame and "
+              "publish bev/fused_map and bev/fused_costmap (camera_to_grid_frame_xyz/rpy = the camera's pose in "
+              "the odometry's child frame)."),
+    ParamSpec("odom_topic", "/odom", "nav_msgs/Odometry topic (used when fuse is true)."),
+    ParamSpec("odom_frame", "odom", "Expected Odometry header.frame_id (the fused maps' frame); '' accepts any."),
+    ParamSpec("odom_max_gap_s", 0.25, "Interpolate odometry at an image stamp only between samples at most this far "
+              "apart, seconds (never extrapolated).", min_value=0.001, max_value=10.0),
+    ParamSpec("odom_wait_s", 0.05, "How long the worker waits for odometry newer than an image's stamp, seconds.",
+              min_value=0.0, max_value=2.0),
+    ParamSpec("odom_max_jump_m", 5.0, "An odometry step longer than this (a teleport) resets the fused map, metres.",
+              min_value=0.01, max_value=10000.0),
+    ParamSpec("fusion_config", "", "YAML file of FusionConfig fields (size_m, centre_ahead_m, decay_static, "
+              "decay_dynamic, min_confidence; docs/fusion.md); '' = the defaults."),
 )
 
 _SPECS = {s.name: s for s in PARAM_SPECS}
@@ -102,6 +115,13 @@ class NodeParams:
     num_threads: int
     prefer_gpu: bool
     diagnostics_period_s: float
+    fuse: bool
+    odom_topic: str
+    odom_frame: str
+    odom_max_gap_s: float
+    odom_wait_s: float
+    odom_max_jump_m: float
+    fusion_config: str
 
 
 assert [f.name for f in fields(NodeParams)] == [s.name for s in PARAM_SPECS], "NodeParams and PARAM_SPECS disagree"
@@ -150,6 +170,8 @@ def params_from_values(values: dict[str, Any]) -> NodeParams:
         raise InputError(
             f"intrinsics_source is 'parameters' but fx={values['fx']}, fy={values['fy']}: both must be > 0"
         )
+    if values["fuse"] and not values["odom_topic"]:
+        raise InputError("parameter 'odom_topic' is empty but fuse is true: name the nav_msgs/Odometry topic")
     kw = dict(values)
     for name in ("camera_to_grid_frame_xyz", "camera_to_grid_frame_rpy"):
         kw[name] = tuple(float(v) for v in values[name])
