@@ -2,30 +2,39 @@
 
 from __future__ import annotations
 
-import re
+import inspect
+
+from ._args import size_wh
 
 NAME = "simulate"
 HELP = "render a drive through the seeded synthetic town and record every SkyEye topic into a rosbag2 bag"
 
 
-def parse_size(text: str) -> tuple[int, int]:
-    """``"704x192"`` -> (704, 192); ValueError naming the argument otherwise."""
-    m = re.fullmatch(r"\s*(\d+)\s*[xX]\s*(\d+)\s*", str(text))
-    if not m:
-        raise ValueError(f"--size: expected WxH (e.g. 704x192), got {text!r}")
-    return int(m.group(1)), int(m.group(2))
+def _defaults() -> dict:
+    """Defaults of the library function (``skyeye_ros.sim_record.record_drive``), shown in --help."""
+    from skyeye_ros.sim_record import record_drive
+
+    return {k: p.default for k, p in inspect.signature(record_drive).parameters.items()
+            if p.default is not inspect.Parameter.empty}
 
 
 def add_arguments(parser) -> None:
+    from skyeye_core.sim.config import DriveConfig
+
+    d = _defaults()
     parser.add_argument("--out", required=True, metavar="BAG", help="bag directory to create")
-    parser.add_argument("--frames", required=True, type=int, metavar="N", help="number of frames (10 Hz)")
+    parser.add_argument("--frames", required=True, type=int, metavar="N",
+                        help=f"number of frames (at drive.rate_hz of the SimConfig, default {DriveConfig.rate_hz:g} Hz)")
     parser.add_argument("--size", default="704x192", metavar="WxH", help="image size (default 704x192)")
     parser.add_argument("--seed", default=0, type=int, metavar="S", help="town seed (default 0)")
-    parser.add_argument("--pitch-deg", default=0.0, type=float, metavar="P", help="camera pitch, positive = down")
+    parser.add_argument("--pitch-deg", type=float, metavar="P",
+                        help=f"camera pitch, positive = down (default {d['pitch_deg']:g})")
     parser.add_argument("--compressed", action="store_true", help="record the image as CompressedImage (jpeg)")
-    parser.add_argument("--jpeg-quality", default=90, type=int, metavar="Q", help="jpeg quality with --compressed")
-    parser.add_argument("--depth-format", default="32FC1", choices=("32FC1", "16UC1"),
-                        help="depth GT as float metres (32FC1) or uint16 millimetres (16UC1)")
+    parser.add_argument("--jpeg-quality", type=int, metavar="Q",
+                        help=f"jpeg quality with --compressed (default {d['jpeg_quality']})")
+    parser.add_argument("--depth-format", choices=("32FC1", "16UC1"),
+                        help="depth GT as float metres (32FC1) or uint16 millimetres (16UC1) "
+                        f"(default {d['depth_format']})")
     parser.add_argument("--topics", default=None, metavar="YAML", help="topic map (default msg_configs/topics_default.yaml)")
     parser.add_argument("--config", default=None, metavar="YAML", help="SimConfig overrides (town, population, render, drive)")
     parser.add_argument("--overwrite", action="store_true", help="replace an existing bag at --out")
@@ -33,6 +42,7 @@ def add_arguments(parser) -> None:
 
 
 def run(args) -> int:
+    import argparse
     import json
 
     from skyeye_core.config import ConfigError, load_config
@@ -40,12 +50,17 @@ def run(args) -> int:
     from skyeye_core.sim import SimConfig
     from skyeye_ros.sim_record import simulate
 
-    size = parse_size(args.size)
+    try:
+        size = size_wh(args.size)
+    except argparse.ArgumentTypeError as exc:
+        raise InputError(f"--size: {exc}") from None
     if args.frames <= 0:
         raise InputError(f"--frames: expected a positive number of frames, got {args.frames}")
     if args.seed < 0:
         raise InputError(f"--seed: expected a non-negative integer, got {args.seed}")
-    if not 1 <= args.jpeg_quality <= 100:
+    if args.jpeg_quality is not None and not args.compressed:
+        raise InputError("--jpeg-quality: only used with --compressed (the raw image is lossless)")
+    if args.jpeg_quality is not None and not 1 <= args.jpeg_quality <= 100:
         raise InputError(f"--jpeg-quality: expected 1..100, got {args.jpeg_quality}")
     config = None
     if args.config:
@@ -53,8 +68,9 @@ def run(args) -> int:
             config = load_config(SimConfig, args.config)
         except ConfigError as exc:
             raise InputError(str(exc)) from None
-    summary = simulate(args.out, args.frames, size, args.seed, pitch_deg=args.pitch_deg, compressed=args.compressed,
-                       depth_format=args.depth_format, overwrite=args.overwrite, config=config, topic_map=args.topics,
-                       jpeg_quality=args.jpeg_quality, progress=not args.quiet)
+    given = {k: v for k, v in (("pitch_deg", args.pitch_deg), ("jpeg_quality", args.jpeg_quality),
+                               ("depth_format", args.depth_format)) if v is not None}
+    summary = simulate(args.out, args.frames, size, args.seed, compressed=args.compressed, overwrite=args.overwrite,
+                       config=config, topic_map=args.topics, progress=not args.quiet, **given)
     print(json.dumps({k: summary[k] for k in ("path", "frames", "image_wh", "frames_per_s", "topics")}))
     return 0
