@@ -73,7 +73,8 @@ def _check_camera(inp, md, warn) -> None:
 
 def replay(bag, model, out, through_node: bool = False, every: int = 10, compare=None, overwrite: bool = False,
            topics=None, params_file=None, video: str = "gif", num_threads: int = 0, node_timeout_s: float = 60.0,
-           rate: float = 1.0, sinks: list[Sink] | tuple = (), log=print) -> ReplayResult:
+           rate: float = 1.0, sinks: list[Sink] | tuple = (), log=print,
+           fuse: bool = False, fusion_config=None) -> ReplayResult:
     """Replay ``bag`` through ``model`` and write the report to ``out`` (docs/replay.md).
 
     Args:
@@ -88,6 +89,9 @@ def replay(bag, model, out, through_node: bool = False, every: int = 10, compare
         node_timeout_s: how long to wait for the node to subscribe / to answer its first frame.
         rate: playback speed factor through the node.
         sinks: extra per-frame consumers (e.g. fusion); their ``finish`` dicts go into ``metrics.json``.
+        fuse: also fuse the frames with the bag's odometry into the odom-frame map (:mod:`.fused`): the
+            ``/bev/fused_map`` and ``/bev/fused_costmap`` topics and a ``fused`` section in metrics.json;
+            ``fusion_config``: its FusionConfig YAML (None: the defaults).
     Returns:
         :class:`ReplayResult`.
     """
@@ -127,8 +131,15 @@ def replay(bag, model, out, through_node: bool = False, every: int = 10, compare
             pics = PictureSink(tmp, encoder, every=every, video=video, fps=fps,
                                compare_name=Path(compare).stem if compare else "other")
             all_sinks = [metrics, pics, *sinks]
+            if fuse:
+                from skyeye_core.fusion import load_fusion_config
+
+                from .fused import FusionSink
+
+                all_sinks.append(FusionSink(md, params, load_fusion_config(fusion_config), inp.odom_frame))
             with BagWriter(tmp / "_bag", custom_data={"skyeye_replay_model": str(model)}) as bw:
-                for t, mt in {**inp.copy_topics, **OUTPUT_TOPICS}.items():
+                for t, mt in {**inp.copy_topics, **OUTPUT_TOPICS,
+                              **{k: v for s in all_sinks for k, v in getattr(s, "topics", {}).items()}}.items():
                     bw.add_topic(t, mt)
                 copy = lambda topic, _mt, log_ns, raw: bw.write_raw(topic, raw, log_ns)
                 for frame in iter_frames(reader, inp, md.grid, decode=True, copy=copy, on_skip=skipped.append):
@@ -140,6 +151,8 @@ def replay(bag, model, out, through_node: bool = False, every: int = 10, compare
                         bw.write_raw(topic, raw, frame.log_ns)
                     for s in all_sinks:
                         s.add(o)
+                        for topic, _mt, raw in (s.messages() if hasattr(s, "messages") else ()):
+                            bw.write_raw(topic, raw, frame.log_ns)
             mcap = next((tmp / "_bag").glob("*.mcap"))
             mcap.rename(tmp / "bev.mcap")
             shutil.rmtree(tmp / "_bag")
