@@ -6,6 +6,7 @@ from skyeye_core.classes import IGNORE_ID, bev_id
 from skyeye_core.data import Extract
 from skyeye_core.evaluate.split_eval import evaluate
 from skyeye_core.pseudolabels.runner import pseudolabel
+from skyeye_ros.bag import BagReader, load_topic_map
 
 
 def test_pseudolabels_without_depth_then_ipm_evaluation(conv):
@@ -21,3 +22,12 @@ def test_pseudolabels_without_depth_then_ipm_evaluation(conv):
     assert rep["quality"]["evaluated_frames"] == 2  # the two frames with BEV GT
     res = evaluate(None, d / "ex", baseline="ipm")
     assert res["frames"] == 2 and res["baselines"]["ipm"]["frames"] == 2
+
+
+def test_topic_map_of_converted_bags_finds_every_role(conv, repo_root):
+    _, _, d = conv
+    tm = load_topic_map(repo_root / "msg_configs" / "kitti360.yaml")
+    with BagReader([d / "bag"]) as r:
+        present = tm.present_roles(r.topics)
+    missing = {role for role, t in present.items() if t is None}
+    assert missing == {"image_compressed", "depth_gt"}  # rgb8 bag; KITTI-360 has no depth images
