@@ -21,12 +21,13 @@ def add_arguments(parser) -> None:
     parser.add_argument("--threads", type=int, default=0, help="ONNX Runtime threads (0 = its default)")
     parser.add_argument("--node-timeout", type=float, default=60.0,
                         help="seconds to wait for the node to subscribe and to answer its first frame (default 60)")
+    parser.add_argument("--max-frames", type=int, default=None, help="replay only the first N camera frames")
     parser.add_argument("--rate", type=float, default=1.0, help="playback speed factor through the node (default 1)")
-
     parser.add_argument("--fuse", action="store_true",
                         help="fuse the frames with the bag's odometry: bev/fused_map + bev/fused_costmap in the bag, "
                              "a 'fused' section (mIoU on observed cells, near/far vs single frame) in metrics.json")
     parser.add_argument("--fusion-config", default=None, help="FusionConfig YAML for --fuse (docs/fusion.md)")
+
 
 def run(args) -> int:
     from skyeye_ros.replay import replay
@@ -34,7 +35,7 @@ def run(args) -> int:
     res = replay(args.bag if len(args.bag) > 1 else args.bag[0], args.model, args.out,
                  through_node=args.through_node, every=args.every, compare=args.compare, overwrite=args.overwrite,
                  topics=args.topics, params_file=args.params, video=args.video, num_threads=args.threads,
-                 node_timeout_s=args.node_timeout, rate=args.rate,
+                 node_timeout_s=args.node_timeout, rate=args.rate, max_frames=args.max_frames,
                  fuse=args.fuse, fusion_config=args.fusion_config)
     print_summary(res)
     return 0

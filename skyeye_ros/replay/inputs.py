@@ -10,10 +10,9 @@ Two passes over the bag, both through :class:`skyeye_ros.bag.BagReader` and the 
   pose. Every message of :attr:`ReplayInputs.copy_topics` is handed to ``copy(topic, msgtype, log_ns, raw)``
   as it is read, so the output bag gets the input topics without a third pass.
 
-GT resampling rule (docs/replay.md): a GT already on the model grid is used as is; a GT on the paper grid for a
-lite-grid model (an exact 2x coarsening) takes the majority class of each 2 x 2 block, unknown cells not voting,
-ties to the lowest id (:func:`skyeye_ros.extract.bev.bev_to_grid`, the rule the extract uses); any other pair of
-grids is an :class:`InputError`.
+GT resampling rule (docs/replay.md, :mod:`.gt`): a GT already on the model grid is used as is; a GT on the paper
+grid for a lite-grid model (an exact 2x coarsening) takes the majority class of each 2 x 2 block, unknown cells
+not voting, ties to the lowest id (the rule the extract uses); any other pair of grids is an :class:`InputError`.
 """
 
 from __future__ import annotations
@@ -31,7 +30,7 @@ from skyeye_core.geometry import GridSpec
 
 from ..bag import TopicMap, header_stamp_ns, lookup_transform, resolve_bag_path, static_transforms
 from ..convert import camera_info_to_K, compressed_to_numpy, image_to_numpy, image_to_rgb, occupancy_to_bev, pose_to_T
-from ..extract.bev import bev_to_grid
+from .gt import gt_on_grid
 
 __all__ = ["ReplayInputs", "BagFrame", "scan_inputs", "iter_frames", "SYNC_WINDOW_NS"]
 
@@ -205,7 +204,7 @@ def _decode_rgb(msg, compressed: bool, topic: str) -> np.ndarray:
 
 def iter_frames(reader, inp: ReplayInputs, grid: GridSpec, decode: bool = True,
                 copy: Callable[[str, str, int, bytes], None] | None = None,
-                on_skip: Callable[[str], None] | None = None) -> Iterator[BagFrame]:
+                on_skip: Callable[[str], None] | None = None, max_frames: int | None = None) -> Iterator[BagFrame]:
     """Camera frames of the bag in log order (see the module docstring).
 
     Args:
@@ -215,6 +214,7 @@ def iter_frames(reader, inp: ReplayInputs, grid: GridSpec, decode: bool = True,
         decode: decode images, GT and FV labels (False: only stamps, raw bytes and intrinsics).
         copy: called for every message of ``inp.copy_topics`` with its CDR bytes, in log order.
         on_skip: called with a one-line reason for every camera frame that cannot be used (no CameraInfo).
+        max_frames: stop after this many camera frames (None: all).
     """
     big = [t for t in {inp.image_topic, inp.bev_gt_topic if decode else None, inp.fv_topic if decode else None,
                        *inp.copy_topics} if t]
@@ -230,7 +230,12 @@ def iter_frames(reader, inp: ReplayInputs, grid: GridSpec, decode: bool = True,
             frame.T_odom_base, _ = inp.odom.interpolate(frame.stamp_ns)
         return frame
 
+    stop_ns = None  # log time after which nothing more is read (max_frames reached)
     for topic, msgtype, log_ns, raw in reader.raw_messages(big):
+        if stop_ns is not None and (log_ns > stop_ns or topic == inp.image_topic):
+            if log_ns > stop_ns:
+                break
+            continue
         if copy is not None and topic in inp.copy_topics:
             copy(topic, msgtype, log_ns, _cdr(reader, raw, msgtype))
         while pending:
@@ -259,11 +264,13 @@ def iter_frames(reader, inp: ReplayInputs, grid: GridSpec, decode: bool = True,
             pending[stamp] = BagFrame(index=index, stamp_ns=stamp, log_ns=int(log_ns), frame_id=str(msg.header.frame_id),
                                       raw=_cdr(reader, raw, msgtype, msg), info_raw=info_raw, K=K, image_wh=wh, rgb=rgb)
             index += 1
+            if max_frames is not None and index >= max_frames:
+                stop_ns = int(log_ns) + SYNC_WINDOW_NS
         elif decode and topic == inp.bev_gt_topic:
             msg = reader.deserialize(raw, msgtype, topic)
             bev, info = occupancy_to_bev(msg)
             try:
-                gts[header_stamp_ns(msg)] = bev_to_grid(bev.view(np.uint8), info, grid)
+                gts[header_stamp_ns(msg)] = gt_on_grid(bev, info, grid)
             except InputError as exc:
                 raise InputError(f"topic {topic}: {exc} (the model grid is {grid.bev_shape_zx} cells of "
                                  f"{grid.bev_cell_m:.5f} m)") from None

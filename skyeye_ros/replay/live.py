@@ -128,7 +128,8 @@ def _wait(pred, timeout_s: float, proc: subprocess.Popen, poll_s: float = 0.02) 
 
 
 def play_through_node(reader, inp: ReplayInputs, grid, model: str | Path, params_file: str | Path | None,
-                      num_threads: int = 0, timeout_s: float = 60.0, rate: float = 1.0, log=print) -> LiveResult:
+                      num_threads: int = 0, timeout_s: float = 60.0, rate: float = 1.0, max_frames: int | None = None,
+                      log=print) -> LiveResult:
     """Play ``inp``'s camera stream from the open ``reader`` into a fresh node and record its outputs.
 
     Args:
@@ -199,7 +200,7 @@ def play_through_node(reader, inp: ReplayInputs, grid, model: str | Path, params
         connected = lambda: pub_img.get_subscription_count() >= 1 and pub_info.get_subscription_count() >= 1
         if not _wait(connected, timeout_s, proc):
             raise fail(f"did not subscribe to {img_topic} and {ns}/camera_info within {timeout_s:.0f} s")
-        frames = iter_frames(reader, inp, grid, decode=False)
+        frames = iter_frames(reader, inp, grid, decode=False, max_frames=max_frames)
         first = next(frames, None)
         if first is None:
             raise InputError(f"bag {inp.bag}: no camera frame with a CameraInfo on {inp.camera_info_topic}")

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import os
 from dataclasses import dataclass
+from functools import lru_cache
 from pathlib import Path
 
 import cv2
@@ -23,7 +24,7 @@ from skyeye_core.classes import IGNORE_ID
 from skyeye_core.geometry import tensor_to_picture
 
 __all__ = ["RIGHT", "WRONG", "ONLY_THIS", "ONLY_OTHER", "UNKNOWN", "error_map", "compare_map", "Panel",
-           "frame_sheet", "video_frame", "write_png", "VideoWriter", "PANEL_MAX_H", "TITLE_H"]
+           "frame_sheet", "video_frame", "write_png", "VideoWriter", "gif_palette", "PANEL_MAX_H", "TITLE_H"]
 
 RIGHT = (190, 190, 190)
 WRONG = (220, 30, 30)
@@ -132,14 +133,49 @@ def write_png(path: Path, rgb: np.ndarray) -> None:
     os.replace(tmp, path)
 
 
+def gif_palette(extra_rgb=()) -> np.ndarray:
+    """(256, 3) uint8 GIF palette: the ``extra_rgb`` colours (e.g. the class palette) exactly, then a 6x6x6 cube,
+    then greys."""
+    cube = np.stack(np.meshgrid(*[np.linspace(0, 255, 6)] * 3, indexing="ij"), -1).reshape(-1, 3)
+    fixed = [tuple(int(v) for v in c) for c in extra_rgb] + [UNKNOWN, _BG, RIGHT, WRONG, ONLY_THIS, ONLY_OTHER]
+    pal = np.concatenate([np.asarray(fixed, np.float64).reshape(-1, 3), cube])
+    greys = np.linspace(0, 255, max(0, 256 - len(pal)))
+    return np.clip(np.round(np.concatenate([pal, np.stack([greys] * 3, 1)])[:256]), 0, 255).astype(np.uint8)
+
+
+@lru_cache(maxsize=4)
+def _palette_lut_cached(palette_bytes: bytes) -> np.ndarray:
+    palette = np.frombuffer(palette_bytes, np.uint8).reshape(-1, 3)
+    c = (np.arange(32) * 8 + 4).astype(np.float32)
+    cells = np.stack(np.meshgrid(c, c, c, indexing="ij"), -1).reshape(-1, 3)
+    pal = palette.astype(np.float32)
+    d = (pal ** 2).sum(1)[None] - 2.0 * cells @ pal.T  # |cell - pal|^2 up to the cell's own |cell|^2
+    lut = np.argmin(d, axis=1).astype(np.uint8)
+    lut = lut.reshape(32, 32, 32)
+    for i in range(len(palette) - 1, -1, -1):  # where two entries share a cell, the earlier one wins
+        r, g, b = (int(v) >> 3 for v in palette[i])
+        lut[r, g, b] = i
+    lut.setflags(write=False)
+    return lut
+
+
+def _palette_lut(palette: np.ndarray) -> np.ndarray:
+    """(32, 32, 32) uint8: index of the nearest palette colour of every 5-bit RGB cell (its centre); the palette's
+    own colours map to themselves (the class colours stay exact)."""
+    return _palette_lut_cached(np.ascontiguousarray(palette, np.uint8).tobytes())
+
+
 class VideoWriter:
     """Collects :func:`video_frame` pictures and writes ``replay.gif`` (Pillow) or ``replay.mp4`` (OpenCV, mp4v).
 
     GIF plays in every browser; OpenCV's pip build has no H.264 encoder, so its MP4 (MPEG-4 part 2) plays in
-    desktop players but not in Chromium. At most ``max_frames`` frames are kept (evenly subsampled beyond that).
+    desktop players but not in Chromium. GIF frames are mapped to one fixed palette (:func:`gif_palette`: the class
+    colours exactly, a colour cube for the camera image) through a 5-bit lookup table as they arrive (~1 ms a
+    frame; Pillow's per-frame quantiser costs ~100 ms). At most ``max_frames`` frames are kept (every other one is
+    dropped whenever the limit is reached, and the frame rate halves with it).
     """
 
-    def __init__(self, kind: str = "gif", fps: float = 10.0, max_frames: int = 600) -> None:
+    def __init__(self, kind: str = "gif", fps: float = 10.0, max_frames: int = 600, class_rgb=()) -> None:
         if kind not in ("gif", "mp4", "none"):
             raise ValueError(f"video kind {kind!r}: expected gif, mp4 or none")
         self.kind = kind
@@ -148,11 +184,16 @@ class VideoWriter:
         self.frames: list[np.ndarray] = []
         self._stride = 1
         self._seen = 0
+        self.palette = gif_palette(class_rgb) if kind == "gif" else None
+        self._lut = _palette_lut(self.palette) if kind == "gif" else None
 
     def add(self, frame_rgb: np.ndarray) -> None:
         if self.kind == "none":
             return
         if self._seen % self._stride == 0:
+            if self._lut is not None:
+                q = frame_rgb >> 3
+                frame_rgb = self._lut[q[..., 0], q[..., 1], q[..., 2]]
             self.frames.append(frame_rgb)
             if len(self.frames) >= self.max_frames:  # keep every other frame from now on
                 self.frames = self.frames[::2]
@@ -173,8 +214,14 @@ class VideoWriter:
         if self.kind == "gif":
             from PIL import Image
 
-            imgs = [Image.fromarray(f).quantize(colors=128, method=Image.Quantize.MEDIANCUT) for f in self.frames]
-            imgs[0].save(path, save_all=True, append_images=imgs[1:], duration=int(round(1000 / fps)), loop=0)
+            flat = self.palette.reshape(-1).tolist()
+            imgs = []
+            for f in self.frames:
+                im = Image.frombytes("P", (f.shape[1], f.shape[0]), f.tobytes())
+                im.putpalette(flat)
+                imgs.append(im)
+            imgs[0].save(path, save_all=True, append_images=imgs[1:], duration=int(round(1000 / fps)), loop=0,
+                         optimize=False)
         else:
             h, w = self.frames[0].shape[:2]
             vw = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"mp4v"), fps, (w, h))

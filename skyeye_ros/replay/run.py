@@ -73,7 +73,7 @@ def _check_camera(inp, md, warn) -> None:
 
 def replay(bag, model, out, through_node: bool = False, every: int = 10, compare=None, overwrite: bool = False,
            topics=None, params_file=None, video: str = "gif", num_threads: int = 0, node_timeout_s: float = 60.0,
-           rate: float = 1.0, sinks: list[Sink] | tuple = (), log=print,
+           rate: float = 1.0, max_frames: int | None = None, sinks: list[Sink] | tuple = (), log=print,
            fuse: bool = False, fusion_config=None) -> ReplayResult:
     """Replay ``bag`` through ``model`` and write the report to ``out`` (docs/replay.md).
 
@@ -88,6 +88,7 @@ def replay(bag, model, out, through_node: bool = False, every: int = 10, compare
         num_threads: ONNX Runtime threads (0 = its default), here and in the node.
         node_timeout_s: how long to wait for the node to subscribe / to answer its first frame.
         rate: playback speed factor through the node.
+        max_frames: replay only the first N camera frames (None: all).
         sinks: extra per-frame consumers (e.g. fusion); their ``finish`` dicts go into ``metrics.json``.
         fuse: also fuse the frames with the bag's odometry into the odom-frame map (:mod:`.fused`): the
             ``/bev/fused_map`` and ``/bev/fused_costmap`` topics and a ``fused`` section in metrics.json;
@@ -124,7 +125,7 @@ def replay(bag, model, out, through_node: bool = False, every: int = 10, compare
                 from .live import play_through_node
 
                 live = play_through_node(reader, inp, md.grid, model, params_file, num_threads=params.num_threads,
-                                         timeout_s=node_timeout_s, rate=rate, log=log)
+                                         timeout_s=node_timeout_s, rate=rate, max_frames=max_frames, log=log)
             stamps = sorted(inp.infos)
             fps = 1e9 / float(np.median(np.diff(stamps))) if len(stamps) > 1 else 10.0
             metrics = MetricsSink(md.grid, len(md.class_names), compare=other is not None)
@@ -142,7 +143,8 @@ def replay(bag, model, out, through_node: bool = False, every: int = 10, compare
                               **{k: v for s in all_sinks for k, v in getattr(s, "topics", {}).items()}}.items():
                     bw.add_topic(t, mt)
                 copy = lambda topic, _mt, log_ns, raw: bw.write_raw(topic, raw, log_ns)
-                for frame in iter_frames(reader, inp, md.grid, decode=True, copy=copy, on_skip=skipped.append):
+                for frame in iter_frames(reader, inp, md.grid, decode=True, copy=copy, on_skip=skipped.append,
+                                         max_frames=max_frames):
                     o = _frame_output(frame, net, other, encoder, live)
                     if o is None:
                         continue

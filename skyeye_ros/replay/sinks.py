@@ -137,7 +137,7 @@ class PictureSink(Sink):
         self.dir.mkdir(parents=True, exist_ok=True)
         self.encoder = encoder
         self.every = int(every)
-        self.video = P.VideoWriter(video, fps=fps)
+        self.video = P.VideoWriter(video, fps=fps, class_rgb=encoder.node.metadata.palette)
         self.compare_name = compare_name
         self.written: list[dict] = []
 

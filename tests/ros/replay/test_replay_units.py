@@ -153,3 +153,36 @@ def test_offline_replay_never_imports_rclpy(tiny_bag, known_lite_model, tmp_path
     assert r.returncode == 0, r.stderr[-2000:]
     assert r.stdout.strip() == ""
     assert OnnxBevModel(known_lite_model).metadata.grid == LITE_GRID
+
+
+def test_fast_gt_majority_equals_the_extracts_rule():
+    from skyeye_core.labels import downsample_labels
+    from skyeye_ros.replay.gt import majority_2x2
+
+    rng = np.random.default_rng(0)
+    for values in ([0, 1, 2, 255], [3, 255], list(range(8)) + [255], [255]):
+        labels = rng.choice(values, (44, 48)).astype(np.uint8)
+        np.testing.assert_array_equal(majority_2x2(labels), downsample_labels(labels, 2))
+    # known answers: a tie goes to the lowest id, unknown never votes, an all-unknown block stays unknown
+    block = np.array([[5, 3, 255, 255], [3, 5, 255, 4]], np.uint8)
+    np.testing.assert_array_equal(majority_2x2(block), [[3, 4]])
+
+
+def test_gif_frames_keep_the_class_colours_exactly(tmp_path):
+    from PIL import Image
+
+    from skyeye_core.classes import BEV_PALETTE
+
+    vw = P.VideoWriter("gif", fps=5.0, class_rgb=BEV_PALETTE)
+    frame = np.zeros((4, 10, 3), np.uint8)
+    frame[0, :8] = BEV_PALETTE
+    frame[1] = (255, 255, 255)
+    frame[2] = (13, 200, 77)  # a camera colour: mapped to a near palette colour
+    vw.add(frame)
+    vw.add(frame[::-1].copy())  # identical frames would be merged by the GIF writer
+    name = vw.write(tmp_path)
+    gif = Image.open(tmp_path / name)
+    assert gif.n_frames == 2 and gif.info["duration"] == 200
+    rgb = np.asarray(gif.convert("RGB"))
+    np.testing.assert_array_equal(rgb[0, :8], BEV_PALETTE)
+    assert tuple(rgb[1, 0]) == (255, 255, 255) and np.abs(rgb[2, 0].astype(int) - (13, 200, 77)).max() <= 32
