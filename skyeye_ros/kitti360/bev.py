@@ -98,6 +98,24 @@ class BevRelease:
     def __len__(self) -> int:
         return len(self.masks)
 
+    def check(self, frames) -> int:
+        """Check the masks of ``frames`` before converting (PNG header size, a metadata entry); returns how many exist."""
+        from .layout import png_header
+
+        n = 0
+        for f in frames:
+            p = self.masks.get(int(f))
+            if p is None:
+                continue
+            w, h, _, _ = png_header(p)
+            if w != SIDEWAYS_SHAPE[1] or h < SIDEWAYS_SHAPE[0]:
+                raise InputError(f"{p}: {h} rows x {w} columns; expected the sideways layout "
+                                 f"{SIDEWAYS_SHAPE[0]} x {SIDEWAYS_SHAPE[1]}")
+            if self._cat_lut is not None and f"{self.sequence};{p.stem.split(';', 1)[1]}" not in self._cat:
+                raise InputError(f"{self.meta_path}: no entry for image {p.stem}; expected one per mask in {self.mask_dir}")
+            n += 1
+        return n
+
     def has(self, frame: int) -> bool:
         return int(frame) in self.masks
 

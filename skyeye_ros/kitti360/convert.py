@@ -216,6 +216,8 @@ def kitti360_to_bag(root: str | Path, sequence: str, out: str | Path, frames: st
     kept_frames = [int(fr[j]) for j in keep]
     _check_sizes([images[f] for f in kept_frames], src_wh, "image", colour=True)
     _check_sizes([labels[f] for f in kept_frames if f in labels], src_wh, "semantic label", colour=False)
+    if bev is not None and bev.check(kept_frames) == 0:
+        log(f"note: --bev-gt {bev_gt}: no mask {seq.name};NNNNNNNNNN.png for the written frames in {bev.mask_dir}")
     T_world_base = T_wp[keep] @ rig.T_pose_base
     T_world_odom = odom_origin(T_world_base[0])
     ctx = {"tm": tm, "W": W, "H": H, "src_wh": src_wh, "K": K, "compressed": bool(compressed),

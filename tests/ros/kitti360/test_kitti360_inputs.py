@@ -176,3 +176,16 @@ def test_bev_release_without_metadata_uses_png_values_as_bev_ids(tmp_path):
     got = rel.tensor(42)
     assert got[5, 5] == 6 and got[100, 100] == 255 and got.shape == (704, 768)
     assert bev_id_of_category("2-wheeler") == 5 and bev_id_of_category("vegetation") == 255
+
+
+def test_bev_release_checks_before_writing(tmp_path):
+    fx = write_fixture(tmp_path / "K", num_frames=3, posed=(0, 1, 2), labelled=(), bev_frames=(1,))
+    meta = fx.bev_dir / "metadata_ortho.bin"
+    meta.write_bytes(_mp({"meta": {"categories": ["road"]}, "images": []}))  # no entry for the mask
+    with pytest.raises(InputError, match=r"metadata_ortho.bin: no entry for image .*;0000000001"):
+        kitti360_to_bag(fx.root, SEQ, tmp_path / "b", bev_gt=fx.bev_dir, **NOLOG)
+    assert not (tmp_path / "b").exists()
+    meta.unlink()
+    cv2.imwrite(str(next((fx.bev_dir / "bev_msk" / "bev_ortho").iterdir())), np.zeros((704, 768), np.uint8))
+    with pytest.raises(InputError, match="704 rows x 768 columns; expected the sideways layout 768 x 704"):
+        kitti360_to_bag(fx.root, SEQ, tmp_path / "b", bev_gt=fx.bev_dir, **NOLOG)
