@@ -7,9 +7,10 @@ The node and replay read it so that the ``.onnx`` file alone configures them. St
 from __future__ import annotations
 
 import json
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 
 from ..classes import BEV_CLASSES, BEV_PALETTE
+from ..config import config_from_dict
 from ..geometry.grid import GridSpec
 
 __all__ = ["METADATA_KEY", "SCHEMA_VERSION", "ModelMetadata"]
@@ -70,17 +71,7 @@ class ModelMetadata:
         version = d.get("schema_version")
         if version != SCHEMA_VERSION:
             raise ValueError(f"model metadata schema_version {version!r} unsupported; expected {SCHEMA_VERSION}")
-        try:
-            return cls(
-                grid=GridSpec.from_dict(d["grid"]),
-                class_names=tuple(d["class_names"]),
-                palette=tuple(tuple(int(v) for v in c) for c in d["palette"]),
-                image_wh=(int(d["image_wh"][0]), int(d["image_wh"][1])),
-                profile=str(d["profile"]),
-                camera_height_m=float(d["camera_height_m"]),
-                outputs=tuple(d["outputs"]),
-                schema_version=int(version),
-                extra=dict(d.get("extra", {})),
-            )
-        except KeyError as exc:
-            raise ValueError(f"model metadata '{METADATA_KEY}': missing field {exc}") from None
+        missing = [f.name for f in fields(cls) if f.name != "extra" and f.name not in d]
+        if missing:
+            raise ValueError(f"model metadata '{METADATA_KEY}': missing field {missing[0]!r}")
+        return config_from_dict(cls, d, f"model metadata '{METADATA_KEY}'")  # unknown keys, types: errors
