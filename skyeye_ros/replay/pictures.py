@@ -133,14 +133,25 @@ def write_png(path: Path, rgb: np.ndarray) -> None:
     os.replace(tmp, path)
 
 
-def gif_palette(extra_rgb=()) -> np.ndarray:
-    """(256, 3) uint8 GIF palette: the ``extra_rgb`` colours (e.g. the class palette) exactly, then a 6x6x6 cube,
-    then greys."""
-    cube = np.stack(np.meshgrid(*[np.linspace(0, 255, 6)] * 3, indexing="ij"), -1).reshape(-1, 3)
-    fixed = [tuple(int(v) for v in c) for c in extra_rgb] + [UNKNOWN, _BG, RIGHT, WRONG, ONLY_THIS, ONLY_OTHER]
-    pal = np.concatenate([np.asarray(fixed, np.float64).reshape(-1, 3), cube])
-    greys = np.linspace(0, 255, max(0, 256 - len(pal)))
-    return np.clip(np.round(np.concatenate([pal, np.stack([greys] * 3, 1)])[:256]), 0, 255).astype(np.uint8)
+def gif_palette(extra_rgb=(), sample_rgb: np.ndarray | None = None) -> np.ndarray:
+    """(256, 3) uint8 GIF palette: the ``extra_rgb`` colours (e.g. the class palette) and the map colours exactly,
+    then the median-cut colours of ``sample_rgb`` (e.g. the first video frame), else a 6x6x6 cube and greys."""
+    fixed = np.asarray([tuple(int(v) for v in c) for c in extra_rgb]
+                       + [UNKNOWN, _BG, RIGHT, WRONG, ONLY_THIS, ONLY_OTHER], np.uint8).reshape(-1, 3)
+    free = 256 - len(fixed)
+    if sample_rgb is not None:
+        from PIL import Image
+
+        q = Image.fromarray(np.ascontiguousarray(sample_rgb)).quantize(colors=free, method=Image.Quantize.MEDIANCUT)
+        rest = np.asarray(q.getpalette()[:3 * free], np.uint8).reshape(-1, 3)
+    else:
+        cube = np.stack(np.meshgrid(*[np.linspace(0, 255, 6)] * 3, indexing="ij"), -1).reshape(-1, 3)
+        rest = np.round(cube).astype(np.uint8)
+    pal = np.concatenate([fixed, rest])[:256]
+    if len(pal) < 256:
+        greys = np.linspace(0, 255, 256 - len(pal)).round().astype(np.uint8)
+        pal = np.concatenate([pal, np.stack([greys] * 3, 1)])
+    return pal
 
 
 @lru_cache(maxsize=4)
@@ -169,9 +180,9 @@ class VideoWriter:
     """Collects :func:`video_frame` pictures and writes ``replay.gif`` (Pillow) or ``replay.mp4`` (OpenCV, mp4v).
 
     GIF plays in every browser; OpenCV's pip build has no H.264 encoder, so its MP4 (MPEG-4 part 2) plays in
-    desktop players but not in Chromium. GIF frames are mapped to one fixed palette (:func:`gif_palette`: the class
-    colours exactly, a colour cube for the camera image) through a 5-bit lookup table as they arrive (~1 ms a
-    frame; Pillow's per-frame quantiser costs ~100 ms). At most ``max_frames`` frames are kept (every other one is
+    desktop players but not in Chromium. GIF frames are mapped to one palette (:func:`gif_palette`: the class
+    colours exactly, the median-cut colours of the first frame for the camera image) through a 5-bit lookup
+    table as they arrive (~1 ms a frame; Pillow's per-frame quantiser costs ~100 ms). At most ``max_frames`` frames are kept (every other one is
     dropped whenever the limit is reached, and the frame rate halves with it).
     """
 
@@ -184,14 +195,18 @@ class VideoWriter:
         self.frames: list[np.ndarray] = []
         self._stride = 1
         self._seen = 0
-        self.palette = gif_palette(class_rgb) if kind == "gif" else None
-        self._lut = _palette_lut(self.palette) if kind == "gif" else None
+        self.class_rgb = tuple(class_rgb)
+        self.palette: np.ndarray | None = None  # GIF: made from the first frame
+        self._lut: np.ndarray | None = None
 
     def add(self, frame_rgb: np.ndarray) -> None:
         if self.kind == "none":
             return
         if self._seen % self._stride == 0:
-            if self._lut is not None:
+            if self.kind == "gif":
+                if self._lut is None:
+                    self.palette = gif_palette(self.class_rgb, frame_rgb)
+                    self._lut = _palette_lut(self.palette)
                 q = frame_rgb >> 3
                 frame_rgb = self._lut[q[..., 0], q[..., 1], q[..., 2]]
             self.frames.append(frame_rgb)

@@ -2,7 +2,7 @@
 
 The lite export takes ~40 s here, so it is cached in pytest's cache directory under a key made of the
 model/export sources (exported again only when they change), in a child process so torch stays out of the
-test process. Known-answer models (constant output) come from the node tests' ``node_models``.
+test process; the key and directory are those of tests/ros/node/test_node_lite.py, so both share one file. Known-answer models (constant output) come from the node tests' ``node_models``.
 """
 
 from __future__ import annotations
@@ -45,7 +45,7 @@ def _lite_export(repo_root: Path, cache_dir: Path) -> Path:
 def lite_model(request, repo_root) -> Path:
     """``export(None, out, profile="lite", random_init=True)``, cached across sessions."""
     pytest.importorskip("skyeye_core.export.onnx_export")
-    return _lite_export(repo_root, Path(request.config.cache.mkdir("skyeye_replay_lite_model")))
+    return _lite_export(repo_root, Path(request.config.cache.mkdir("skyeye_node_lite_model")))
 
 
 @pytest.fixture(scope="session")

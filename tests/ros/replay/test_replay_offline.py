@@ -102,3 +102,28 @@ def test_pictures_video_and_a_page_that_links_only_existing_files(offline):
         assert "://" not in link and not link.startswith("/"), f"not a relative link: {link}"
         assert (out / link).exists(), f"index.html links a missing file: {link}"
     assert not list(out.parent.glob(".out.*")), "temporary directory left behind"
+
+
+def _chromium() -> str | None:
+    import shutil
+
+    return next((p for p in (shutil.which(n) for n in ("chromium", "chromium-browser", "google-chrome")) if p), None)
+
+
+@pytest.mark.skipif(_chromium() is None, reason="no Chromium on this machine (Debian: apt-get install chromium)")
+def test_page_renders_in_headless_chromium_with_its_pictures(offline, tmp_path):
+    import subprocess
+
+    import cv2
+
+    shot = tmp_path / "page.png"
+    cmd = [_chromium(), "--headless", "--no-sandbox", "--disable-gpu", "--hide-scrollbars", f"--screenshot={shot}",
+           "--window-size=1280,1600", (offline.out / "index.html").resolve().as_uri()]
+    res = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
+    assert res.returncode == 0 and shot.is_file(), res.stderr[-2000:]
+    img = cv2.cvtColor(cv2.imread(str(shot)), cv2.COLOR_BGR2RGB)
+    assert img.shape == (1600, 1280, 3)
+    # the frame sheets loaded through their relative links: the GT panels' road colour and the error map's red
+    colours = {tuple(c) for c in img.reshape(-1, 3)[:: 7]}
+    assert (128, 64, 128) in colours, "no BEV road colour on the page: pictures did not load"
+    assert (220, 30, 30) in colours, "no error-map red on the page"
