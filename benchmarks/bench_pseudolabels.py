@@ -6,8 +6,9 @@ Pipeline, every data step through the ``skyeye`` CLI:
    ``--cache-dir``; ``skyeye extract`` turns the bags into one extract (one scene per bag, paper grid GT).
    ``--extract DIR`` uses an existing extract instead (e.g. one with ``depth_pred/`` from ``skyeye predict-depth``).
 2. Quality: ``skyeye pseudolabel EXTRACT --depth D --config ROW.yaml --out ...`` for every row below and every
-   depth source in ``--depth`` (``gt``, ``pred``; ``pred`` is skipped, and said so, when ``depth_pred/`` is missing);
-   IoU per class / mIoU / coverage from each ``report.json``.
+   depth source in ``--depth`` (``gt``, ``pred``, ``geometric``, ``fused``, ``ipm`` = the IPM row; ``pred`` and
+   ``fused`` are skipped, and said so, when ``depth_pred/`` is missing); IoU per class / mIoU / coverage from each
+   ``report.json``. ``--rows full`` gives the one-row-per-source table (issue 10).
    Rows: full method; Table 3: no accumulation, IPM instead of depth, no clustering and no box, clustering without
    box; and ours vs the paper: the paper's label-only dynamic filter (no free-space check); with predicted depth
    also the noisy-depth recipe (max depth 20 m, flat classes on the fitted ground plane, 2 votes, 1 closing).
@@ -17,7 +18,8 @@ Pipeline, every data step through the ``skyeye`` CLI:
 4. Memory: points and bytes of a window's accumulated cloud with the default voxel downsampling and without it,
    and the peak RSS of the timing process.
 
-Run: ``.venv/bin/python benchmarks/bench_pseudolabels.py [--depth gt,pred] [--extract DIR]``
+Run: ``.venv/bin/python benchmarks/bench_pseudolabels.py [--depth gt,pred,geometric,fused,ipm] [--extract DIR]``
+(held-out shared data: ``--extract /work/data/ex/test --rows full --skip-speed``; tune on ``/work/data/ex/val`` only)
 -> benchmarks/results/pseudolabels.json (summary in benchmarks/results/pseudolabels.md).
 """
 
@@ -71,11 +73,12 @@ def make_extract(args, cache: Path) -> Path:
 
 
 def quality(args, ex: Path, cache: Path) -> dict:
-    import yaml
-
     out = {}
     for depth in args.depth.split(","):
-        if depth == "pred" and not any((ex / "depth_pred").glob("*.npy")):
+        if depth == "ipm":  # the IPM row as a source of its own: lift ipm, no depth
+            out["ipm"] = _run_row(args, ex, cache, "gt", "full", {"lift": "ipm"}, tag="ipm")
+            continue
+        if depth in ("pred", "fused") and not any((ex / "depth_pred").glob("*.npy")):
             out[depth] = {"skipped": f"{ex}/depth_pred/ is missing: run `skyeye predict-depth {ex}` first, then rerun "
                                      "with --extract and --depth pred"}
             print("skipping --depth pred:", out[depth]["skipped"], flush=True)
@@ -85,21 +88,30 @@ def quality(args, ex: Path, cache: Path) -> dict:
         for name, over in rows.items():
             if args.rows and name not in args.rows.split(","):
                 continue
-            cfgp = cache / f"row_{name}.yaml"
-            cfgp.write_text(yaml.safe_dump(dict(over, vis_every=args.vis_every)))
-            dst = cache / f"pl_{depth}_{name}"
-            cmd = ["pseudolabel", str(ex), "--depth", depth, "--config", str(cfgp), "--out", str(dst), "--overwrite",
-                   "--quiet", "--workers", str(args.workers)]
-            wall = skyeye(*cmd)
-            rep = json.loads((dst / "report.json").read_text())
-            out[depth][name] = {"command": "skyeye " + " ".join(cmd), "config_overrides": over, "wall_s": round(wall, 1),
-                                "iou": rep["quality"]["iou"], "miou": rep["quality"]["miou"],
-                                "miou_present": rep["quality"]["miou_present"],
-                                "coverage": rep["quality"]["coverage"], "frames": rep["frames"]["written"],
-                                "timing": rep["timing"], "memory": rep["memory"]}
-            print(f"  {depth} {name}: mIoU {rep['quality']['miou']:.1f} "
-                  + " ".join(f"{k} {v:.1f}" for k, v in rep["quality"]["iou"].items()), flush=True)
+            out[depth][name] = _run_row(args, ex, cache, depth, name, over)
     return out
+
+
+def _run_row(args, ex: Path, cache: Path, depth: str, name: str, over: dict, tag: str | None = None) -> dict:
+    import yaml
+
+    tag = tag or depth
+    cfgp = cache / f"row_{tag}_{name}.yaml"
+    cfgp.write_text(yaml.safe_dump(dict(over, vis_every=args.vis_every)))
+    dst = cache / f"pl_{Path(ex).name}_{tag}_{name}"
+    cmd = ["pseudolabel", str(ex), "--config", str(cfgp), "--out", str(dst), "--overwrite", "--quiet", "--workers",
+           str(args.workers)]
+    if over.get("lift") != "ipm":
+        cmd[2:2] = ["--depth", depth]
+    wall = skyeye(*cmd)
+    rep = json.loads((dst / "report.json").read_text())
+    print(f"  {tag} {name}: mIoU {rep['quality']['miou']:.1f} "
+          + " ".join(f"{k} {v:.1f}" for k, v in rep["quality"]["iou"].items())
+          + f" coverage {100 * rep['quality']['coverage']:.1f}", flush=True)
+    return {"command": "skyeye " + " ".join(cmd), "config_overrides": over, "wall_s": round(wall, 1),
+            "depth_source": rep.get("depth_source"), "iou": rep["quality"]["iou"], "miou": rep["quality"]["miou"],
+            "miou_present": rep["quality"]["miou_present"], "coverage": rep["quality"]["coverage"],
+            "frames": rep["frames"]["written"], "timing": rep["timing"], "memory": rep["memory"]}
 
 
 def _time_windows(ex, grid, cfg, t0s, downsample: int):
@@ -122,11 +134,8 @@ def _time_windows(ex, grid, cfg, t0s, downsample: int):
             frames[i] = (np.ascontiguousarray(lab), np.ascontiguousarray(d))
         return frames[i]
 
-    scene = {f.index: f.scene for f in ex.frames}
-    windows = []
-    for t0 in t0s:
-        windows.append([i for i in range(t0 - cfg.window_past, t0 + cfg.window_future + 1)
-                        if i in scene and scene[i] == scene[t0] and ex.frames[i].labelled])
+    by_t0 = {w.t0: w.pseudolabel for w in ex.windows}  # the extract's windows.json
+    windows = [list(by_t0[t0]) for t0 in t0s]
     for w in windows:  # read every PNG first: the timing is compute only
         for i in w:
             arrays(i)
@@ -146,7 +155,7 @@ def _time_windows(ex, grid, cfg, t0s, downsample: int):
         t = time.perf_counter()
         window(t0, w, FrameCloudCache(loader, capacity=64))
         cold.append(time.perf_counter() - t)
-    cache = FrameCloudCache(loader, capacity=cfg.window_past + cfg.window_future + 2)
+    cache = FrameCloudCache(loader, capacity=max(len(w) for w in windows) + 2)
     for i in windows[0]:
         cache.get(i)  # warm: the first window's frames
     t = time.perf_counter()
@@ -163,6 +172,23 @@ def _time_windows(ex, grid, cfg, t0s, downsample: int):
             "image_wh": [int(arrays(t0s[0])[0].shape[1]), int(arrays(t0s[0])[0].shape[0])]}
 
 
+def _time_geometric(ex, frames: list[int]) -> dict:
+    """Milliseconds per frame of :func:`geometric_depth` at the extract's image size (one core, labels preloaded)."""
+    import numpy as np
+
+    from skyeye_core.depth.geometric import geometric_depth
+
+    labs = [ex.fv_semantic(i) for i in frames]
+    geometric_depth(labs[0], ex.K, ex.T_base_cam)  # tables cached per camera
+    ts = []
+    for lab in labs:
+        t = time.perf_counter()
+        geometric_depth(lab, ex.K, ex.T_base_cam)
+        ts.append(time.perf_counter() - t)
+    return {"median_ms": round(1e3 * float(np.median(ts)), 2), "max_ms": round(1e3 * float(np.max(ts)), 2),
+            "frames": len(ts), "image_wh": list(ex.image_wh), "load_average": round(os.getloadavg()[0], 2)}
+
+
 def speed_memory(args, ex_dir: Path) -> dict:
     from skyeye_core.data import Extract
     from skyeye_core.geometry import LITE_GRID, PAPER_GRID
@@ -176,6 +202,7 @@ def speed_memory(args, ex_dir: Path) -> dict:
            "lite_grid_half_res": _time_windows(ex, LITE_GRID, cfg, t0s, 2)}
     nodown = PseudolabelConfig(voxel_m=0.001)  # effectively no downsampling: one point per lifted pixel
     out["paper_grid_no_voxel_downsampling"] = _time_windows(ex, PAPER_GRID, nodown, t0s[:4], 1)
+    out["geometric_depth_ms_per_frame"] = _time_geometric(ex, lab[:40])
     out["peak_rss_mb"] = round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024, 1)
     return out
 
@@ -186,13 +213,16 @@ def main() -> int:
     ap.add_argument("--frames", type=int, default=100, help="frames per drive")
     ap.add_argument("--size", default="1408x376", help="image size (paper profile: 1408x376)")
     ap.add_argument("--extract", help="use this extract instead of simulating")
-    ap.add_argument("--depth", default="gt,pred", help="depth sources to score (gt, pred)")
+    ap.add_argument("--depth", default="pred,geometric,fused,gt,ipm",
+                    help="depth sources to score (pred, geometric, fused, gt, ipm)")
     ap.add_argument("--rows", help=f"subset of {','.join(ROWS)}")
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--vis-every", type=int, default=50)
     ap.add_argument("--timing-windows", type=int, default=12)
     ap.add_argument("--skip-speed", action="store_true")
     ap.add_argument("--skip-quality", action="store_true", help="only the speed/memory part")
+    ap.add_argument("--geometric-timing-only", action="store_true",
+                    help="speed part: only the ms per frame of the geometric depth source")
     ap.add_argument("--cache-dir", default=str(Path(tempfile.gettempdir()) / "skyeye_bench_pseudolabels"))
     ap.add_argument("--out", default=str(RESULTS))
     args = ap.parse_args()
@@ -211,7 +241,12 @@ def main() -> int:
         "quality": {} if args.skip_quality else quality(args, ex, cache),
         "paper_table3_miou": TABLE3_PAPER_MIOU,
     }
-    if not args.skip_speed:
+    if args.geometric_timing_only:
+        from skyeye_core.data import Extract
+
+        e = Extract(ex)
+        res["speed_memory"] = {"geometric_depth_ms_per_frame": _time_geometric(e, [f.index for f in e.frames][:60])}
+    elif not args.skip_speed:
         res["speed_memory"] = speed_memory(args, ex)
     res["load_average_end"] = round(os.getloadavg()[0], 1)
     res["total_s"] = round(time.perf_counter() - t, 1)

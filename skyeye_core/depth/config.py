@@ -8,6 +8,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Literal, get_args
 
 
 from ..config import config_from_dict, config_to_dict, read_profile_yaml
@@ -26,6 +27,7 @@ __all__ = [
 ]
 
 DEPTH_PROFILE_NAMES: tuple[str, ...] = ("lite", "paper")
+GroundClasses = Literal["flat", "geometric"]
 
 
 @dataclass(frozen=True)
@@ -63,6 +65,14 @@ class LossConfig:
         min_reprojection: per-pixel minimum over sources (else the mean).
         full_res_scales: score every scale at full resolution (Monodepth2); False scores each
             scale at its own resolution (Monodepth1, about half the loss cost).
+        semantic_mask: leave the target's person / two-wheeler / car / truck pixels (FV labels, dilated by
+            ``mask_dilate_px``) out of the photometric term: they may move, which breaks the static-scene warp.
+        mask_dilate_px: dilation of that mask (the SSIM window reaches one pixel beyond an object).
+        ground_weight: weight of the ground-plane term: ``|log d - log d_geo|`` on the pixels with geometric depth
+            (:mod:`skyeye_core.depth.geometric`, from the FV label and the camera height/pitch of ``T_base_cam``);
+            0 = off.
+        ground_classes: ``flat`` (road, sidewalk, terrain: the plane itself) or ``geometric`` (also the vertical
+            classes standing on it, stixels).
     """
 
     source_offsets: tuple[int, ...] = (-1, 1)
@@ -71,8 +81,16 @@ class LossConfig:
     automask: bool = True
     min_reprojection: bool = True
     full_res_scales: bool = True
+    semantic_mask: bool = False
+    mask_dilate_px: int = 1
+    ground_weight: float = 0.0
+    ground_classes: GroundClasses = "flat"
 
     def __post_init__(self) -> None:
+        if self.ground_classes not in get_args(GroundClasses):
+            raise ValueError(f"loss.ground_classes must be one of {get_args(GroundClasses)}, got {self.ground_classes!r}")
+        if not (self.ground_weight >= 0 and self.mask_dilate_px >= 0):
+            raise ValueError("loss.ground_weight and loss.mask_dilate_px must be >= 0")
         if not self.source_offsets or 0 in self.source_offsets:
             raise ValueError(f"loss.source_offsets must be non-empty and exclude 0, got {self.source_offsets}")
         if not 0.0 <= self.ssim_weight <= 1.0:

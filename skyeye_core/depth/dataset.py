@@ -14,11 +14,12 @@ import cv2
 import numpy as np
 import torch
 
+from ..classes import FV_CLASSES
 from ..data.extract import Extract
 from ..errors import InputError
 from ..geometry import relative_T_cami_cam0, resize_intrinsics
 
-__all__ = ["DepthSamples", "flip_batch", "colour_jitter", "load_resized_rgb"]
+__all__ = ["DepthSamples", "flip_batch", "colour_jitter", "load_resized_rgb", "static_mask", "DYNAMIC_FV"]
 
 
 def load_resized_rgb(ex: Extract, i: int, wh: tuple[int, int]) -> np.ndarray:
@@ -41,6 +42,8 @@ class DepthSamples:
         K: (M, 3, 3) float32 intrinsics at the network size.
         T_src_tgt: (M, S, 4, 4) float32.
         names: per sample ``"<extract>:<frame>"``.
+        labels: (M, H, W) uint8 FV labels of the targets (nearest-resized; 255 = none), or None.
+        geo: (M, 1, H, W) float16 geometric depth of the targets in metres (0 = none), or None.
     """
 
     images: torch.Tensor
@@ -49,19 +52,31 @@ class DepthSamples:
     K: torch.Tensor
     T_src_tgt: torch.Tensor
     names: list
+    labels: torch.Tensor | None = None
+    geo: torch.Tensor | None = None
 
     def __len__(self) -> int:
         return int(self.targets.shape[0])
 
     @classmethod
-    def from_extracts(cls, paths, image_wh: tuple[int, int], offsets: tuple[int, ...], progress=None) -> "DepthSamples":
+    def from_extracts(cls, paths, image_wh: tuple[int, int], offsets: tuple[int, ...], progress=None,
+                      labels: bool = False, geometric: str | None = None) -> "DepthSamples":
         """Collect every frame whose source frames exist in the same scene.
 
+        Args:
+            labels: also keep each target's FV label (the semantic mask of the photometric loss).
+            geometric: ``"flat"`` / ``"geometric"``: also keep each target's geometric depth (flat classes only /
+                flat + stixels), from its FV label and the extract's ``T_base_cam``; None = none.
         Raises:
-            InputError: no frame of the extracts has all its source frames.
+            InputError: no frame of the extracts has all its source frames, or labels are needed and missing.
         """
+        from .geometric import FLAT_FV, geometric_depth
+
         imgs: list[np.ndarray] = []
-        tgt, srcs, Ks, Ts, names = [], [], [], [], []
+        tgt, srcs, Ks, Ts, names, labs, geos = [], [], [], [], [], [], []
+        flat_lut = np.zeros(256, bool)
+        flat_lut[list(FLAT_FV)] = True
+        need_lab = labels or geometric is not None
         for p in paths:
             ex = Extract(p)
             slot: dict[int, int] = {}
@@ -79,6 +94,19 @@ class DepthSamples:
                 idx = [f.index + o for o in offsets]
                 if any(j < 0 or j >= len(fr) or fr[j].scene != f.scene for j in idx):
                     continue
+                if need_lab:
+                    lab = ex.fv_semantic(f.index)
+                    if lab is None:
+                        raise InputError(f"{ex.path('fv_semantic', f.index)}: missing; the semantic mask and the "
+                                         "ground-plane term need the FV label of every training frame")
+                    small = cv2.resize(lab, tuple(image_wh), interpolation=cv2.INTER_NEAREST)
+                    if labels:
+                        labs.append(small)
+                    if geometric is not None:
+                        g = geometric_depth(lab, ex.K_of(f.index), ex.T_base_cam)
+                        if geometric == "flat":
+                            g = np.where(flat_lut[lab], g, 0.0)
+                        geos.append(cv2.resize(g, tuple(image_wh), interpolation=cv2.INTER_NEAREST).astype(np.float16))
                 tgt.append(get(f.index))
                 srcs.append([get(j) for j in idx])
                 Ks.append(resize_intrinsics(ex.K_of(f.index), ex.image_wh, image_wh))
@@ -94,13 +122,36 @@ class DepthSamples:
             K=torch.tensor(np.array(Ks), dtype=torch.float32),
             T_src_tgt=torch.tensor(np.array(Ts), dtype=torch.float32),
             names=names,
+            labels=torch.from_numpy(np.stack(labs)) if labels else None,
+            geo=torch.from_numpy(np.stack(geos))[:, None] if geometric is not None else None,
         )
 
     def batch(self, ids: torch.Tensor) -> dict[str, torch.Tensor]:
-        """``target (B, 3, H, W)`` and ``sources (B, S, 3, H, W)`` float [0, 1], ``K``, ``T_src_tgt``."""
+        """``target (B, 3, H, W)`` and ``sources (B, S, 3, H, W)`` float [0, 1], ``K``, ``T_src_tgt``; with labels
+        ``labels (B, H, W)`` uint8, with geometric depth ``geo (B, 1, H, W)`` float32 metres."""
         t = self.images[self.targets[ids]].float() / 255.0
         s = self.images[self.sources[ids]].float() / 255.0
-        return {"target": t, "sources": s, "K": self.K[ids].clone(), "T_src_tgt": self.T_src_tgt[ids].clone()}
+        out = {"target": t, "sources": s, "K": self.K[ids].clone(), "T_src_tgt": self.T_src_tgt[ids].clone()}
+        if self.labels is not None:
+            out["labels"] = self.labels[ids]
+        if self.geo is not None:
+            out["geo"] = self.geo[ids].float()
+        return out
+
+
+DYNAMIC_FV: tuple[int, ...] = tuple(FV_CLASSES.index(n) for n in ("person", "two_wheeler", "car", "truck"))
+
+
+def static_mask(labels: torch.Tensor, dilate_px: int = 1) -> torch.Tensor:
+    """(B, 1, H, W) bool: True where the photometric loss may look (not a person / two-wheeler / car / truck
+    pixel of ``labels`` (B, H, W) uint8, nor within ``dilate_px`` of one)."""
+    lut = torch.zeros(256, dtype=torch.bool)
+    lut[list(DYNAMIC_FV)] = True
+    dyn = lut[labels.long()][:, None].float()
+    if dilate_px > 0:
+        k = 2 * dilate_px + 1
+        dyn = torch.nn.functional.max_pool2d(dyn, k, stride=1, padding=dilate_px)
+    return dyn < 0.5
 
 
 def flip_batch(batch: dict[str, torch.Tensor], which: torch.Tensor) -> dict[str, torch.Tensor]:
@@ -119,6 +170,10 @@ def flip_batch(batch: dict[str, torch.Tensor], which: torch.Tensor) -> dict[str,
     T = batch["T_src_tgt"].clone()
     T[which] = F4 @ T[which] @ F4
     out["T_src_tgt"] = T
+    if "labels" in batch:
+        out["labels"] = torch.where(which[:, None, None], batch["labels"].flip(-1), batch["labels"])
+    if "geo" in batch:
+        out["geo"] = torch.where(which[:, None, None, None], batch["geo"].flip(-1), batch["geo"])
     return out
 
 

@@ -153,8 +153,35 @@ def _identity(target: torch.Tensor, sources: torch.Tensor, ssim_weight: float) -
         return e + torch.randn_like(e) * 1e-5
 
 
+def _resize_mask(mask: torch.Tensor, hw: tuple[int, int]) -> torch.Tensor:
+    """(B, 1, H, W) bool -> (B, 1, h, w) bool: a coarse pixel counts only if it is wholly inside the mask."""
+    if tuple(mask.shape[-2:]) == tuple(hw):
+        return mask
+    return F.interpolate(mask.float(), size=hw, mode="area") > 0.999
+
+
+def _resize_depth(depth: torch.Tensor, hw: tuple[int, int]) -> torch.Tensor:
+    """(B, 1, H, W) metres (0 = none) -> (B, 1, h, w) by nearest neighbour."""
+    if tuple(depth.shape[-2:]) == tuple(hw):
+        return depth
+    return F.interpolate(depth, size=hw, mode="nearest")
+
+
+def ground_plane_loss(depth_m: torch.Tensor, geo_m: torch.Tensor) -> torch.Tensor:
+    """Mean ``|log depth - log geo|`` over the pixels with geometric depth (``geo_m > 0``); 0 when there is none.
+
+    Args:
+        depth_m: (B, 1, h, w) predicted metres; geo_m: (B, 1, h, w) geometric depth (ground plane / stixels).
+    """
+    has = geo_m > 0
+    if not bool(has.any()):
+        return depth_m.new_zeros(())
+    return (torch.log(depth_m[has].clamp_min(1e-3)) - torch.log(geo_m[has])).abs().mean()
+
+
 def depth_loss(sig: dict[int, torch.Tensor], to_depth, target: torch.Tensor, sources: torch.Tensor, K: torch.Tensor,
-               T_src_tgt: torch.Tensor, cfg) -> tuple[torch.Tensor, dict[str, float]]:
+               T_src_tgt: torch.Tensor, cfg, *, photo_mask: torch.Tensor | None = None,
+               geo_depth: torch.Tensor | None = None) -> tuple[torch.Tensor, dict[str, float]]:
     """The multi-scale self-supervised objective.
 
     With ``cfg.full_res_scales`` (Monodepth2) each scale's sigmoid disparity is upsampled to full
@@ -169,11 +196,15 @@ def depth_loss(sig: dict[int, torch.Tensor], to_depth, target: torch.Tensor, sou
     Args:
         sig: {scale: (B, 1, H / 2^s, W / 2^s)} sigmoid disparities.
         cfg: a :class:`skyeye_core.depth.config.LossConfig`.
+        photo_mask: (B, 1, H, W) bool, pixels that may enter the photometric term (the semantic mask: False on
+            person / two-wheeler / car / truck pixels, which may move); None = all.
+        geo_depth: (B, 1, H, W) geometric depth in metres (0 = none); with ``cfg.ground_weight > 0`` adds
+            ``ground_weight * ground_plane_loss`` at every scale.
     """
     h, w = target.shape[-2:]
     full_identity = _identity(target, sources, cfg.ssim_weight) if cfg.automask else None
     total = target.new_zeros(())
-    photo_sum, smooth_sum, masked = 0.0, 0.0, 0.0
+    photo_sum, smooth_sum, masked, ground_sum = 0.0, 0.0, 0.0, 0.0
     for scale, s in sig.items():
         img_s = target if s.shape[-2:] == (h, w) else F.interpolate(target, size=s.shape[-2:], mode="area")
         if cfg.full_res_scales or s.shape[-2:] == (h, w):
@@ -196,10 +227,19 @@ def depth_loss(sig: dict[int, torch.Tensor], to_depth, target: torch.Tensor, sou
             masked += float((idx < identity.shape[1]).float().mean())
         else:
             best = reproj.min(dim=1).values
-        photo = best.mean()
+        if photo_mask is not None:
+            m = _resize_mask(photo_mask, tuple(best.shape[-2:]))[:, 0]
+            photo = (best * m).sum() / m.sum().clamp_min(1)
+        else:
+            photo = best.mean()
         smooth = smoothness_loss(s, img_s)
         total = total + photo + cfg.smoothness_weight * smooth / (2 ** scale)
+        if geo_depth is not None and cfg.ground_weight > 0:
+            g = ground_plane_loss(to_depth(s), _resize_depth(geo_depth, tuple(s.shape[-2:])))
+            total = total + cfg.ground_weight * g
+            ground_sum += float(g.detach())
         photo_sum += float(photo.detach())
         smooth_sum += float(smooth.detach())
     n = len(sig)
-    return total / n, {"photometric": photo_sum / n, "smoothness": smooth_sum / n, "automask_frac": masked / n}
+    return total / n, {"photometric": photo_sum / n, "smoothness": smooth_sum / n, "automask_frac": masked / n,
+                       "ground": ground_sum / n}

@@ -23,7 +23,7 @@ from ..data.files import atomic_write_json
 from ..errors import InputError
 from .checkpoint import load_checkpoint, save_checkpoint
 from .config import DepthConfig, depth_config_to_dict, load_depth_profile
-from .dataset import DepthSamples, colour_jitter, flip_batch, load_resized_rgb
+from .dataset import DepthSamples, colour_jitter, flip_batch, load_resized_rgb, static_mask
 from .losses import depth_loss
 from .metrics import depth_metrics
 from .network import build_depth_net
@@ -136,7 +136,9 @@ def _train(extracts, cfg: DepthConfig, out: Path, val, overwrite: bool, time_lim
     from tqdm import tqdm
 
     with tqdm(desc="load frames", unit="img", disable=not progress, leave=False, file=sys.stderr) as bar:
-        data = DepthSamples.from_extracts(extracts, cfg.image_wh, cfg.loss.source_offsets, progress=bar)
+        data = DepthSamples.from_extracts(extracts, cfg.image_wh, cfg.loss.source_offsets, progress=bar,
+                                          labels=cfg.loss.semantic_mask,
+                                          geometric=cfg.loss.ground_classes if cfg.loss.ground_weight > 0 else None)
     val_items = _val_frames([Path(v) for v in val]) if val else None
     total = tc.steps or max(1, tc.epochs * math.ceil(len(data) / tc.batch_size))
     torch.manual_seed(tc.seed)
@@ -160,7 +162,7 @@ def _train(extracts, cfg: DepthConfig, out: Path, val, overwrite: bool, time_lim
     net.train()
     decay_step = int(tc.lr_decay_at * total)
     t_start = time.perf_counter()
-    acc: dict[str, list] = {"loss": [], "photometric": [], "smoothness": [], "automask_frac": []}
+    acc: dict[str, list] = {"loss": [], "photometric": [], "smoothness": [], "automask_frac": [], "ground": []}
 
     def snapshot(complete: bool) -> None:
         elapsed = elapsed0 + time.perf_counter() - t_start
@@ -188,7 +190,9 @@ def _train(extracts, cfg: DepthConfig, out: Path, val, overwrite: bool, time_lim
                 keep = (torch.rand(len(ids), generator=gen) < 0.5)[:, None, None, None]
                 inp = torch.where(keep, jit, inp)
             sig = net(inp)
-            loss, stats = depth_loss(sig, net.depth, batch["target"], batch["sources"], batch["K"], batch["T_src_tgt"], cfg.loss)
+            mask = static_mask(batch["labels"], cfg.loss.mask_dilate_px) if "labels" in batch else None
+            loss, stats = depth_loss(sig, net.depth, batch["target"], batch["sources"], batch["K"], batch["T_src_tgt"],
+                                     cfg.loss, photo_mask=mask, geo_depth=batch.get("geo"))
             if not torch.isfinite(loss):
                 raise FloatingPointError(f"train-depth: loss is {float(loss)} at step {step}; lower train.lr")
             opt.zero_grad(set_to_none=True)
@@ -196,7 +200,7 @@ def _train(extracts, cfg: DepthConfig, out: Path, val, overwrite: bool, time_lim
             opt.step()
             step += 1
             acc["loss"].append(float(loss.detach()))
-            for k in ("photometric", "smoothness", "automask_frac"):
+            for k in ("photometric", "smoothness", "automask_frac", "ground"):
                 acc[k].append(stats[k])
             bar.update(1)
             if step % tc.log_every == 0 or step == total:

@@ -24,6 +24,10 @@ loss:
   automask: true
   min_reprojection: true
   full_res_scales: false      # each scale at its own resolution: about half the loss cost on CPU
+  semantic_mask: true         # person / two-wheeler / car / truck pixels (FV labels) out of the photometric term
+  mask_dilate_px: 1
+  ground_weight: 0.5          # |log d - log d_geo| on pixels with geometric depth (ground plane from T_base_cam)
+  ground_classes: geometric   # flat classes and the vertical ones standing on them (stixels); flat = plane only
 augment:
   flip: true
   colour_jitter: 0.2

@@ -27,6 +27,7 @@ def tiny_profile(steps: int, **train):
     d["encoder"].update(backbone="mobilenet_v3_small", neck_channels=16, fusion_channels=8, out_channels=16)
     d["decoder"]["channels"] = [16, 8, 8]
     d["augment"] = {"flip": True, "colour_jitter": 0.0}
+    d["loss"].update(semantic_mask=False, ground_weight=0.0)  # the corridor extract has no FV labels
     d["train"].update(**{"steps": steps, "batch_size": 4, "lr": 1e-3, "checkpoint_every": 10, "log_every": 10,
                          "num_threads": 1, **train})
     return depth_config_from_dict(d)
