@@ -20,7 +20,11 @@ from pathlib import Path
 
 import numpy as np
 
+from ..config import config_from_dict, config_to_dict
+
 __all__ = ["WindowConfig", "Window", "build_windows", "implicit_windows", "windows_to_json", "windows_from_json"]
+
+_NOTE_KEY = "offsets_count"  # what the offsets count, for a reader of the file; not a setting
 
 
 @dataclass(frozen=True)
@@ -84,12 +88,7 @@ def implicit_windows(windows: list[Window]) -> list[Window]:
 def windows_to_json(windows: list[Window], cfg: WindowConfig) -> dict:
     """JSON-ready dict of ``windows.json``."""
     return {
-        "config": {
-            "implicit_offsets": list(cfg.implicit_offsets),
-            "pseudolabel_before": cfg.pseudolabel_before,
-            "pseudolabel_after": cfg.pseudolabel_after,
-            "offsets_count": "labelled frames of the same scene",
-        },
+        "config": {**config_to_dict(cfg), _NOTE_KEY: "labelled frames of the same scene"},
         "windows": [{"t0": w.t0, "implicit": list(w.implicit), "pseudolabel": list(w.pseudolabel)} for w in windows],
     }
 
@@ -98,7 +97,7 @@ def windows_from_json(data: dict | str | Path) -> tuple[list[Window], WindowConf
     """Inverse of :func:`windows_to_json` (accepts the dict or a path to the file)."""
     if not isinstance(data, dict):
         data = json.loads(Path(data).read_text())
-    c = data["config"]
-    cfg = WindowConfig(tuple(c["implicit_offsets"]), int(c["pseudolabel_before"]), int(c["pseudolabel_after"]))
+    c = {k: v for k, v in data["config"].items() if k != _NOTE_KEY}
+    cfg = config_from_dict(WindowConfig, c, "windows.json config")
     ws = [Window(int(w["t0"]), tuple(int(i) for i in w["implicit"]), tuple(int(i) for i in w["pseudolabel"])) for w in data["windows"]]
     return ws, cfg
