@@ -6,7 +6,7 @@ Topics (names from ``msg_configs/kitti360.yaml``), every message of frame k stam
 * ``image`` (rgb8) or ``image_compressed`` (jpeg, ``compressed``): the rectified image_00, resized to ``size_wh``.
 * ``camera_info``: K = P_rect_00[:, :3] scaled to ``size_wh`` (P = [K | 0], rectified: no distortion).
 * ``extrinsics``: /tf_static base_link -> the rectified camera's optical frame, once at the first stamp.
-* ``odometry``: base_link in odom (the world moved to the first written frame); posed, interpolated frames.
+* ``odometry``: base_link in odom (the world moved to the first written frame); twist by central differences.
 * ``fv_semantic``: mono8 FV ids of the frames with a KITTI-360 semantic PNG (skyeye_core.datasets.kitti360).
 * ``bev_gt`` (``bev_gt`` folder given): the release's BEV mask in the DESIGN.md section 4 OccupancyGrid encoding.
 
@@ -42,6 +42,7 @@ from .poses import (
     read_cam0_to_world,
     read_poses,
     read_timestamps,
+    twists_from_poses,
     world_to_odom,
 )
 
@@ -120,7 +121,7 @@ def _encode_frame(job, ctx):
     from skyeye_ros.bag import typestore
     from skyeye_ros.convert import bev_to_occupancy_fields
 
-    f, stamp, T_odom_base, img_path, lab_path, has_bev = job
+    f, stamp, T_odom_base, (v_lin, v_ang), img_path, lab_path, has_bev = job
     tm, W, H, src_wh = ctx["tm"], ctx["W"], ctx["H"], ctx["src_wh"]
     cam, ts = tm.camera_frame, typestore()
     out = []
@@ -144,7 +145,7 @@ def _encode_frame(job, ctx):
         if (W, H) != tuple(src_wh):
             fv = cv2.resize(fv, (W, H), interpolation=cv2.INTER_NEAREST)
         out.append((tm.fv_semantic, M.MSGTYPE_IMAGE, M.image_msg(fv, "mono8", stamp, cam)))
-    out.append((tm.odometry, M.MSGTYPE_ODOMETRY, M.odometry_msg(T_odom_base, stamp, "odom", tm.base_frame)))
+    out.append((tm.odometry, M.MSGTYPE_ODOMETRY, M.odometry_msg(T_odom_base, stamp, "odom", tm.base_frame, v_lin, v_ang)))
     if has_bev:
         fields = bev_to_occupancy_fields(ctx["bev"].tensor(f), PAPER_GRID, None, ctx["camera_height_m"])
         out.append((tm.bev_gt, M.MSGTYPE_OCCUPANCY_GRID, M.occupancy_grid_msg(fields, stamp, cam)))
@@ -222,7 +223,9 @@ def kitti360_to_bag(root: str | Path, sequence: str, out: str | Path, frames: st
     T_world_odom = odom_origin(T_world_base[0])
     ctx = {"tm": tm, "W": W, "H": H, "src_wh": src_wh, "K": K, "compressed": bool(compressed),
            "jpeg_quality": int(jpeg_quality), "bev": bev, "camera_height_m": rig.camera_height_m}
-    jobs = [(f, int(stamps[f]), world_to_odom(T_world_odom, T_world_base[k]), images[f], labels.get(f),
+    T_odom_base = np.stack([world_to_odom(T_world_odom, T) for T in T_world_base])
+    lin, ang = twists_from_poses(T_odom_base, stamps[kept_frames])
+    jobs = [(f, int(stamps[f]), T_odom_base[k], (lin[k], ang[k]), images[f], labels.get(f),
              bev is not None and bev.has(f)) for k, f in enumerate(kept_frames)]
     custom = {"skyeye.kitti360.sequence": seq.name, "skyeye.kitti360.frames": f"{kept_frames[0]}:{kept_frames[-1] + 1}",
               "skyeye.kitti360.size": f"{W}x{H}", "skyeye.kitti360.interpolate": str(bool(interpolate)),
@@ -262,8 +265,8 @@ def kitti360_to_bag(root: str | Path, sequence: str, out: str | Path, frames: st
     summary = {
         "path": str(out), "sequence": seq.name, "image_frames": len(fr), "written": len(jobs),
         "posed": n_of[POSED], "interpolated": n_of[INTERPOLATED], "dropped_no_pose": n_of[NO_POSE],
-        "dropped_outside_posed_range": n_of[OUTSIDE], "labelled": sum(1 for j in jobs if j[4] is not None),
-        "bev_gt": sum(1 for j in jobs if j[5]), "image_wh": [W, H], "source_wh": list(src_wh), "K": K.tolist(),
+        "dropped_outside_posed_range": n_of[OUTSIDE], "labelled": sum(1 for j in jobs if j[5] is not None),
+        "bev_gt": sum(1 for j in jobs if j[6]), "image_wh": [W, H], "source_wh": list(src_wh), "K": K.tolist(),
         "T_base_cam": rig.T_base_cam.tolist(), "cross_check": cross, "topics": counts,
         "frames_per_s": round(len(jobs) / max(elapsed, 1e-9), 2), "seconds": round(time.perf_counter() - t_start, 3),
     }

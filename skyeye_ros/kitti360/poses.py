@@ -28,7 +28,7 @@ from skyeye_core.geometry import interpolate_T, inv_T, make_T
 from .calib import nearest_rotation
 
 __all__ = ["read_poses", "read_cam0_to_world", "read_timestamps", "assign_poses", "odom_origin",
-           "interpolate_between", "world_to_odom", "POSED", "INTERPOLATED", "NO_POSE", "OUTSIDE"]
+           "interpolate_between", "world_to_odom", "twists_from_poses", "POSED", "INTERPOLATED", "NO_POSE", "OUTSIDE"]
 
 POSED, INTERPOLATED, NO_POSE, OUTSIDE = "posed", "interpolated", "no_pose", "outside_posed_range"
 
@@ -167,3 +167,33 @@ def odom_origin(T_world_base: np.ndarray) -> np.ndarray:
 def world_to_odom(T_world_odom: np.ndarray, T_world_x: np.ndarray) -> np.ndarray:
     """``T_odom_x = inv(T_world_odom) @ T_world_x``."""
     return inv_T(T_world_odom) @ np.asarray(T_world_x, dtype=np.float64)
+
+
+def twists_from_poses(T_odom_base: np.ndarray, stamps_ns: np.ndarray, max_gap_s: float = 0.5
+                      ) -> tuple[np.ndarray, np.ndarray]:
+    """Body-frame twist of each pose by central differences (one-sided at the ends and next to gaps).
+
+    Args:
+        T_odom_base: (N, 4, 4) poses; stamps_ns: (N,) their times.
+        max_gap_s: neighbours further apart than this are not differenced (zero twist when both are).
+    Returns:
+        ``(linear (N, 3) m/s, angular (N, 3) rad/s)`` in base_link, as nav_msgs/Odometry carries them.
+    """
+    T = np.asarray(T_odom_base, dtype=np.float64)
+    t = np.asarray(stamps_ns, dtype=np.int64)
+    n = len(T)
+    lin, ang = np.zeros((n, 3)), np.zeros((n, 3))
+    for k in range(n):
+        a = k - 1 if k > 0 and (t[k] - t[k - 1]) * 1e-9 <= max_gap_s else k
+        b = k + 1 if k + 1 < n and (t[k + 1] - t[k]) * 1e-9 <= max_gap_s else k
+        if a == b:
+            continue
+        dt = (t[b] - t[a]) * 1e-9
+        R = T[k, :3, :3]
+        lin[k] = R.T @ (T[b, :3, 3] - T[a, :3, 3]) / dt
+        dR = T[a, :3, :3].T @ T[b, :3, :3]
+        angle = np.arccos(np.clip((np.trace(dR) - 1) / 2, -1.0, 1.0))
+        axis = np.array([dR[2, 1] - dR[1, 2], dR[0, 2] - dR[2, 0], dR[1, 0] - dR[0, 1]])
+        s = np.linalg.norm(axis)
+        ang[k] = axis / s * angle / dt if s > 1e-12 else 0.0
+    return lin, ang

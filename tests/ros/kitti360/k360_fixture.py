@@ -58,6 +58,7 @@ class Fixture:
     fv_expected: dict = field(default_factory=dict)  # frame -> (H, W) FV ids the converter must produce
     T_simodom_cam: dict = field(default_factory=dict)  # frame -> true camera pose in the sim odom frame
     bev_tensor: dict = field(default_factory=dict)  # frame -> (Z, X) BEV ids the release encodes
+    twist_linear: dict = field(default_factory=dict)  # frame -> the simulator's body velocity (m/s)
     bev_dir: Path | None = None
 
 
@@ -189,6 +190,7 @@ def write_fixture(root: Path, num_frames: int = 10, size_wh=(352, 96), posed=(1,
         if repeat_to is None:
             fx.rgb[f] = rgb
             fx.T_simodom_cam[f] = fr.T_odom_base @ T_simbase_rect
+            fx.twist_linear[f] = np.asarray(fr.twist_linear, dtype=np.float64)
         T_world_pose = T_WORLD_SIMODOM @ fr.T_odom_base @ T_SIMBASE_POSE
         if f in posed:
             pose_lines.append(f"{f} " + " ".join(f"{v:.10f}" for v in T_world_pose[:3].reshape(-1)))

@@ -126,3 +126,14 @@ def test_no_interpolate_frame_range_size_and_compressed(conv, tmp_path):
     assert wh == (176, 48) and compressed_to_numpy(img).shape == (48, 176, 3)
     lab = image_to_numpy(sem[0])
     assert lab.shape == (48, 176) and np.array_equal(lab, fx.fv_expected[2][::2, ::2])  # cv2 nearest: pixel 2i
+
+
+def test_odometry_twist_matches_the_simulated_speed(conv):
+    fx, _, d = conv
+    with BagReader([d / "bag"]) as r:
+        odo = [m for _, _, _, m in r.messages(["/odom"])]
+    assert [o.child_frame_id for o in odo] == ["base_link"] * 8 and odo[0].header.frame_id == "odom"
+    for f, o in zip(range(1, 9), odo):
+        v = np.array([o.twist.twist.linear.x, o.twist.twist.linear.y, o.twist.twist.linear.z])
+        want = fx.twist_linear[f]
+        assert np.linalg.norm(want) > 1.0 and np.linalg.norm(v - want) < 0.03 * np.linalg.norm(want) + 0.02
