@@ -214,3 +214,15 @@ def test_import_bag_and_extract_stay_free_of_rclpy():
     code = "import sys, skyeye_ros.bag, skyeye_ros.extract, skyeye_core.data; print('rclpy' in sys.modules)"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "False"
+
+
+def test_cli_pseudolabel_window_is_what_windows_json_holds(tmp_path):
+    path, _ = make_bag(tmp_path / "drive", n=20, label_every=1)
+    assert cli_main(["extract", str(path), "--out", str(tmp_path / "ex"), "--pseudolabel-window", "2,10",
+                     "--no-progress"]) == 0
+    ex = Extract(tmp_path / "ex")
+    assert (ex.window_config.pseudolabel_before, ex.window_config.pseudolabel_after) == (2, 10)
+    assert all(f.labelled for f in ex.frames) and len(ex) == 20
+    w = {w.t0: w for w in ex.windows}
+    assert list(w[5].pseudolabel) == list(range(3, 16))  # exactly 2 before t0, t0, 10 after
+    assert list(w[0].pseudolabel) == list(range(0, 11)) and list(w[15].pseudolabel) == list(range(13, 20))
