@@ -14,6 +14,7 @@ from __future__ import annotations
 
 from collections.abc import Iterator
 from dataclasses import dataclass, field, replace
+from typing import Any
 
 import numpy as np
 
@@ -158,6 +159,6 @@ def simulate_drive(seed: int, num_frames: int, image_wh: tuple[int, int], pitch_
     return Drive(world, int(num_frames), wh, camera_K(wh), T_bc, grid, stamps, T_true, T_rep, np.stack([speed, yaw_rate], 1))
 
 
-def with_config(cfg: SimConfig, **drive_overrides) -> SimConfig:
+def with_config(cfg: SimConfig, **drive_overrides: Any) -> SimConfig:
     """Copy of ``cfg`` with DriveConfig fields replaced (e.g. odometry noise)."""
     return replace(cfg, drive=replace(cfg.drive, **drive_overrides))
