@@ -58,9 +58,15 @@ class FrameOutput:
 
 
 class Sink:
-    """Base of a per-frame consumer."""
+    """Base of a per-frame consumer.
+
+    A sink that adds topics to ``bev.mcap`` lists them in ``topics`` (``{topic: msgtype}``) and has a method
+    ``messages() -> [(topic, msgtype, CDR bytes)]``, called right after each ``add`` and written at that frame's
+    log time (the fusion sink's ``/bev/fused_map`` and ``/bev/fused_costmap``).
+    """
 
     key = ""
+    topics: dict[str, str] = {}
 
     def add(self, out: FrameOutput) -> None:  # pragma: no cover - interface
         raise NotImplementedError

@@ -186,3 +186,36 @@ def test_gif_frames_keep_the_class_colours_exactly(tmp_path):
     rgb = np.asarray(gif.convert("RGB"))
     np.testing.assert_array_equal(rgb[0, :8], BEV_PALETTE)
     assert tuple(rgb[1, 0]) == (255, 255, 255) and np.abs(rgb[2, 0].astype(int) - (13, 200, 77)).max() <= 32
+
+
+def test_an_extra_sink_sees_every_frame_and_adds_messages_to_the_bag(tiny_bag, known_lite_model, tmp_path):
+    from skyeye_ros.bag import messages as M
+    from skyeye_ros.bag import typestore
+    from skyeye_ros.replay import Sink
+
+    class Counting(Sink):
+        key = "counting"
+        topics = {"/bev/test_topic": M.MSGTYPE_ODOMETRY}
+
+        def __init__(self):
+            self.stamps = []
+            self.pending = []
+
+        def add(self, out):
+            self.stamps.append(out.stamp_ns)
+            assert out.frame.T_odom_base is not None and out.T_odom_cam is not None
+            msg = M.odometry_msg(out.T_odom_cam, out.stamp_ns)
+            self.pending = [("/bev/test_topic", M.MSGTYPE_ODOMETRY,
+                             bytes(typestore().serialize_cdr(msg, M.MSGTYPE_ODOMETRY)))]
+
+        def messages(self):
+            return self.pending
+
+        def finish(self, out_dir):
+            return {"n": len(self.stamps)}
+
+    sink = Counting()
+    res = replay(tiny_bag, known_lite_model, tmp_path / "out", video="none", sinks=[sink], **QUIET)
+    assert res.metrics["counting"] == {"n": 4} and sink.stamps == sorted(sink.stamps)
+    with BagReader(res.out / "bev.mcap") as r:
+        assert r.topics["/bev/test_topic"].count == 4
