@@ -22,7 +22,29 @@ from ..errors import InputError
 from .checkpoint import load_depth_model
 from .dataset import load_resized_rgb
 
-__all__ = ["predict_depth", "checkpoint_digest"]
+__all__ = ["predict_depth", "checkpoint_digest", "default_checkpoint", "resolve_checkpoint", "TRAIN_COMMAND"]
+
+TRAIN_COMMAND = ("skyeye train-depth /work/data/ex/train --out models/depth_lite.pt --time-limit-min 40 "
+                 "(any extract directories with FV labels; see models/README.md)")
+
+
+def default_checkpoint() -> Path:
+    """The shipped depth model: ``models/depth_lite.pt`` of the repository."""
+    return Path(__file__).resolve().parents[2] / "models" / "depth_lite.pt"
+
+
+def resolve_checkpoint(checkpoint: str | Path | None, log=print) -> Path:
+    """``checkpoint``, or the shipped model when None (said so); InputError naming the training command if absent."""
+    if checkpoint is None:
+        path = default_checkpoint()
+        if not path.is_file():
+            raise InputError(f"{path}: no shipped depth model; train one with `{TRAIN_COMMAND}` or pass --checkpoint")
+        log(f"predict-depth: no --checkpoint given, using the shipped model {path}")
+        return path
+    path = Path(checkpoint)
+    if not path.is_file():
+        raise InputError(f"{path}: depth checkpoint not found; train one with `{TRAIN_COMMAND}`")
+    return path
 
 
 def checkpoint_digest(path: str | Path) -> str:
@@ -34,9 +56,14 @@ def checkpoint_digest(path: str | Path) -> str:
     return h.hexdigest()[:16]
 
 
-def predict_depth(extract_dir: str | Path, checkpoint: str | Path, batch_size: int = 8, overwrite: bool = False,
-                  num_threads: int | None = None, progress: bool = True, log=print) -> int:
-    """Predict depth for every frame; returns the number of files written."""
+def predict_depth(extract_dir: str | Path, checkpoint: str | Path | None = None, batch_size: int = 8,
+                  overwrite: bool = False, num_threads: int | None = None, progress: bool = True, log=print) -> int:
+    """Predict depth for every frame; returns the number of files written.
+
+    ``checkpoint`` None = the shipped ``models/depth_lite.pt``. The network runs at its training size: an extract of
+    another size with the same aspect ratio is rescaled (the prediction is resized back); another aspect ratio is
+    an InputError (the metric scale would be wrong).
+    """
     before = torch.get_num_threads()
     if num_threads:
         torch.set_num_threads(int(num_threads))
@@ -48,7 +75,15 @@ def predict_depth(extract_dir: str | Path, checkpoint: str | Path, batch_size: i
 
 def _predict(extract_dir, checkpoint, batch_size: int, overwrite: bool, progress: bool, log) -> int:
     ex = Extract(extract_dir)
+    checkpoint = resolve_checkpoint(checkpoint, log)
     net, cfg, state = load_depth_model(checkpoint)
+    (ew, eh), (nw, nh) = ex.image_wh, cfg.image_wh
+    if abs((ew / eh) / (nw / nh) - 1.0) > 0.03:
+        raise InputError(f"{checkpoint}: trained at {nw}x{nh} (aspect {nw / nh:.3f}) but {ex.root} is {ew}x{eh} "
+                         f"(aspect {ew / eh:.3f}); extract with `skyeye extract --size` of that aspect or train a "
+                         "checkpoint for this size")
+    if (ew, eh) != (nw, nh):
+        log(f"predict-depth: {ew}x{eh} frames rescaled to the network's {nw}x{nh} and back")
     if not state.get("complete"):
         log(f"{checkpoint}: warning: checkpoint of an unfinished training run (step {state['step']} of {state['total_steps']})")
     out_dir = ex.root / "depth_pred"

@@ -8,7 +8,8 @@ HELP = "predict metric depth for every frame of an extract (depth_pred/NNNNNN.np
 
 def add_arguments(p) -> None:
     p.add_argument("extract", metavar="DIR", help="extract directory")
-    p.add_argument("--checkpoint", required=True, metavar="CKPT", help="depth checkpoint (skyeye train-depth)")
+    p.add_argument("--checkpoint", default=None, metavar="CKPT",
+                   help="depth checkpoint (skyeye train-depth); default: the shipped models/depth_lite.pt")
     p.add_argument("--batch-size", type=int, default=8, metavar="N")
     p.add_argument("--threads", type=int, metavar="N", help="torch threads")
     p.add_argument("--overwrite", action="store_true", help="replace existing predictions (also of another checkpoint)")

@@ -83,7 +83,7 @@ def bev_gt(T_oc: np.ndarray, grid=LITE_GRID) -> np.ndarray:
 
 
 def write_toy_extract(out, num_frames: int = 12, step_m: float = 1.0, grid=LITE_GRID, depth_gt: bool = True,
-                      labelled: bool = True, unlabelled_every: int = 0):
+                      labelled: bool = True, unlabelled_every: int = 0, window: WindowConfig | None = None):
     """Write an extract directory of the toy street; returns its path."""
     wr = ExtractWriter(out, {"toy": num_frames, "step": step_m})
     frames = []
@@ -99,7 +99,7 @@ def write_toy_extract(out, num_frames: int = 12, step_m: float = 1.0, grid=LITE_
             wr.write_depth_gt(k, depth)
         wr.write_bev_gt(k, bev_gt(T, grid))
         frames.append(FrameRecord(k, 1_000_000_000 + k * 100_000_000, 0, T, is_lab, has))
-    wcfg = WindowConfig()
+    wcfg = window or WindowConfig()
     windows = build_windows(np.zeros(num_frames, int), np.array([f.labelled for f in frames]), wcfg)
     manifest = {"schema_version": 1, "K": K.reshape(-1).tolist(), "image_wh": list(IMAGE_WH), "grid": grid.to_dict(),
                 "T_base_cam": T_BASE_CAM.reshape(-1).tolist()}
