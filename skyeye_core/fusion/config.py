@@ -34,8 +34,8 @@ class FusionConfig:
 
     size_m: float = 80.0
     centre_ahead_m: float = 13.0
-    decay_static: float = 0.98
-    decay_dynamic: float = 0.6
+    decay_static: float = 0.9
+    decay_dynamic: float = 0.7
     min_confidence: float = 0.0
 
     def __post_init__(self) -> None:

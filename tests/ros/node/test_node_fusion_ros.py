@@ -121,7 +121,7 @@ def test_fused_map_origin_moves_with_interpolated_odometry(setup):
     row = int(np.floor((-x_m - b.info.origin.position.y) / CELL))
     col_now, col_before = (int(np.floor((x_cam + z_m - b.info.origin.position.x) / CELL)) for x_cam in (3.0, 1.0))
     assert cells[row, col_now] == MARK_CLASS
-    # Where the first frame saw the car, the second sees road: car 0.9 * decay 0.6 = 0.54 < road 0.9.
+    # Where the first frame saw the car, the second sees road: car 0.9 * decay_dynamic 0.7 = 0.63 < road 0.9.
     assert cells[row, col_before] == 0
     assert (cells == MARK_CLASS).sum() == 1
     assert (cells == -1).sum() > 0 and (cells == 0).sum() > 0  # unknown outside what was seen, road elsewhere

@@ -1,0 +1,171 @@
+"""Temporal fusion on held-out synthetic drives: fused vs single-frame mIoU (near / far), cost per frame, memory.
+
+1. Frames: the extract ``--extract`` (default the held-out ``/work/data/ex/test``: seeds 21 and 22, 200 frames each,
+   lite-grid BEV GT, poses from the recorded odometry). Each scene is one drive; the maps restart between scenes.
+2. Model: ``--model double`` (default) is :class:`skyeye_core.fusion.NoisyGtModel`, the BEV GT with a documented
+   corruption (blocks of 4 x 4 cells relabelled with probability 10 % at the nearest row rising linearly to 50 %
+   at the farthest; confidence 0.9 near to 0.5 far, by range only). ``--model PATH.onnx`` runs an exported
+   SkyEye model on the extract's RGB frames instead (the node's preprocessing).
+3. Quality: :class:`skyeye_core.fusion.FusionScorer`: the fused map against the GT accumulated into the same
+   odom-frame window on the cells both observed (``map``), the fused map read back in each frame's grid against
+   that frame's GT (``view``, split at half the grid depth into near and far), and the single-frame prediction
+   on the same cells. IoU in percent, mIoU over the 8 BEV classes (and over the classes present).
+4. Speed (one core: ``OMP/OPENBLAS/MKL_NUM_THREADS=1``, ``cv2.setNumThreads(1)``): CPU time of
+   ``LocalMap.update`` per frame (resampling + evidence update) and of ``LocalMap.view`` (the published arrays),
+   at the lite grid and the default 80 m map.
+5. Memory: ``LocalMap.nbytes`` at the start and the end of a drive, and the RSS growth over the timed run.
+
+Run under the heavy-job lock: ``flock /tmp/skyeye_heavy.lock timeout 900 .venv/bin/python benchmarks/bench_fusion.py``
+-> benchmarks/results/fusion.json (summary in benchmarks/results/fusion.md).
+"""
+
+from __future__ import annotations
+
+import os
+
+for _v in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_v, "1")
+
+import argparse  # noqa: E402
+import datetime  # noqa: E402
+import json  # noqa: E402
+import platform  # noqa: E402
+import resource  # noqa: E402
+import sys  # noqa: E402
+import time  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+import numpy as np  # noqa: E402
+
+REPO = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(REPO))
+
+
+def load_avg() -> list[float]:
+    return [round(v, 2) for v in os.getloadavg()]
+
+
+def frames_of(ex, model, limit: int | None):
+    """Yield ``(scene, index, pred, conf, gt, T_odom_grid, ground_y_m)`` in stamp order per scene."""
+    from skyeye_core.geometry import levelled_T_odom_cam
+
+    ground_y_m = float(ex.T_base_cam[2, 3])  # base_link is on the ground
+    scenes: dict[int, list] = {}
+    for f in ex.frames:
+        if f.has.get("bev_gt"):
+            scenes.setdefault(f.scene, []).append(f)
+    onnx = None
+    if model != "double":
+        from skyeye_core.export.runtime import OnnxBevModel
+
+        from skyeye_ros.node.preprocess import prepare_input
+
+        onnx = OnnxBevModel(model, num_threads=1)
+    for scene, frames in sorted(scenes.items()):
+        frames = sorted(frames, key=lambda r: r.stamp_ns)[:limit]
+        double = None
+        if onnx is None:
+            from skyeye_core.fusion import NoisyGtConfig, NoisyGtModel
+
+            double = NoisyGtModel(ex.grid, NoisyGtConfig(seed=1000 + scene))
+        for f in frames:
+            gt = ex.bev_gt(f.index)
+            T = levelled_T_odom_cam(f.T_odom_cam)
+            if onnx is None:
+                pred, conf = double(gt, f.index)
+                T_pred = T
+            else:
+                rgb, K = prepare_input(ex.rgb(f.index), ex.K_of(f.index), onnx.metadata.image_wh)
+                r = onnx.run(rgb, K)
+                pred, conf = r.classes, r.confidence
+                T_pred = np.asarray(f.T_odom_cam)  # the model's grid has the camera's axes (as the node places it)
+            yield scene, f.index, pred, conf, gt, T_pred, T, ground_y_m
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--extract", default="/work/data/ex/test", help="extract directory (held-out test split)")
+    ap.add_argument("--model", default="double", help="'double' (noisy GT) or an exported .onnx")
+    ap.add_argument("--fusion-config", default=None, help="FusionConfig YAML (default: the defaults)")
+    ap.add_argument("--frames", type=int, default=None, help="at most this many frames per scene")
+    ap.add_argument("--out", default=str(REPO / "benchmarks" / "results" / "fusion.json"))
+    args = ap.parse_args(argv)
+
+    import cv2
+
+    from skyeye_core.data.extract import Extract
+    from skyeye_core.fusion import FusionScorer, LocalMap, NoisyGtConfig, load_fusion_config
+
+    cv2.setNumThreads(1)
+    ex = Extract(args.extract)
+    cfg = load_fusion_config(args.fusion_config)
+    t_start, load_start = time.perf_counter(), load_avg()
+    # ---- quality ----
+    scorer = FusionScorer(ex.grid, cfg)
+    scene_prev = None
+    frames = []
+    for scene, _i, pred, conf, gt, T_pred, T_gt, h in frames_of(ex, args.model, args.frames):
+        if scene_prev is not None and scene != scene_prev:
+            scorer.reset_maps()
+        scene_prev = scene
+        scorer.add(pred, conf, gt, T_pred, h, T_gt)
+        frames.append((scene, pred, conf, T_pred, h))
+    quality = scorer.result()
+    # ---- speed and memory (the same frames, fusion only) ----
+    rss0 = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+    lm = LocalMap(ex.grid, cfg)
+    nbytes0 = lm.nbytes
+    upd, view, cells = [], [], []
+    scene_prev = None
+    for scene, pred, conf, T_pred, h in frames:
+        if scene != scene_prev:
+            lm.reset()
+            scene_prev = scene
+        c0 = time.process_time()
+        n = lm.update(pred, conf, T_pred, h)
+        c1 = time.process_time()
+        lm.view()
+        c2 = time.process_time()
+        upd.append((c1 - c0) * 1e3)
+        view.append((c2 - c1) * 1e3)
+        cells.append(n)
+    rss1 = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+
+    def pct(a):
+        a = np.asarray(a)
+        return {"p50": round(float(np.percentile(a, 50)), 3), "p95": round(float(np.percentile(a, 95)), 3),
+                "mean": round(float(a.mean()), 3)}
+
+    doc = {
+        "date": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
+        "machine": "2-core CPU dev box", "python": platform.python_version(),
+        "load_avg_start": load_start, "load_avg_end": load_avg(),
+        "command": " ".join(["benchmarks/bench_fusion.py", *(argv if argv is not None else sys.argv[1:])]),
+        "extract": str(args.extract), "scenes": sorted({s for s, *_ in frames}), "frames": len(frames),
+        "model": args.model,
+        "double": NoisyGtConfig().__dict__ if args.model == "double" else None,
+        "fusion_config": {k: getattr(cfg, k) for k in cfg.__dataclass_fields__},
+        "map_cells": lm.window.n, "map_cell_m": lm.window.cell_m,
+        "quality": quality,
+        "speed_one_core": {"update_cpu_ms": pct(upd), "view_cpu_ms": pct(view), "cells_per_frame": pct(cells),
+                           "frames": len(upd)},
+        "memory": {"map_bytes_start": nbytes0, "map_bytes_end": lm.nbytes,
+                   "rss_growth_kb_over_timed_run": int(rss1 - rss0)},
+        "wall_s": round(time.perf_counter() - t_start, 1),
+    }
+    out = Path(args.out)
+    tmp = out.with_name(f".{out.name}.tmp")
+    tmp.write_text(json.dumps(doc, indent=2) + "\n")
+    os.replace(tmp, out)
+    q = quality
+    print(f"frames {len(frames)}; single mIoU {q['single']['miou']:.2f} (near {q['single']['near']['miou']:.2f}, "
+          f"far {q['single']['far']['miou']:.2f}); fused map mIoU {q['miou']:.2f} on {q['observed_area_m2']:.0f} m2; "
+          f"fused view {q['view']['miou']:.2f} (near {q['view']['near']['miou']:.2f}, far {q['view']['far']['miou']:.2f})")
+    print(f"update p50 {doc['speed_one_core']['update_cpu_ms']['p50']} ms, p95 {doc['speed_one_core']['update_cpu_ms']['p95']} "
+          f"ms; view p50 {doc['speed_one_core']['view_cpu_ms']['p50']} ms; map {nbytes0 / 1e6:.1f} MB -> "
+          f"{lm.nbytes / 1e6:.1f} MB; load {doc['load_avg_start']} -> {doc['load_avg_end']}; wrote {out}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
