@@ -31,3 +31,26 @@ def test_topic_map_of_converted_bags_finds_every_role(conv, repo_root):
         present = tm.present_roles(r.topics)
     missing = {role for role, t in present.items() if t is None}
     assert missing == {"image_compressed", "depth_gt"}  # rgb8 bag; KITTI-360 has no depth images
+
+
+def test_replay_scores_a_known_model_against_the_release_gt(conv, tmp_path):
+    import sys
+    from pathlib import Path
+
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "node"))
+    from node_models import known_classes, make_known_model
+
+    from skyeye_core.evaluate.bev_metrics import BevMetrics
+    from skyeye_core.geometry import PAPER_GRID
+    from skyeye_ros.replay import replay
+
+    fx, _, d = conv
+    model = make_known_model(tmp_path / "known.onnx", grid=PAPER_GRID, image_wh=fx.size_wh, camera_height_m=1.55)
+    res = replay(d / "bag", model, tmp_path / "out", video="none", log=lambda *_: None)
+    want = BevMetrics()
+    for f in fx.bev_frames:  # the same constant prediction against the release's GT of the two frames
+        want.update(known_classes(PAPER_GRID), fx.bev_tensor[f])
+    w = want.result()
+    assert res.metrics["replay"]["frames_replayed"] == 8 and res.metrics["frames"] == 2
+    assert abs(res.metrics["per_class"]["road"] - w["per_class"]["road"]) < 1e-6
+    assert abs(res.metrics["miou"] - w["miou"]) < 1e-6
