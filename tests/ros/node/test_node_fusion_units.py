@@ -94,3 +94,23 @@ def test_fusion_parameters_are_declared_and_in_the_yaml(name, repo_root):
     specs = {s.name: s for s in PARAM_SPECS}
     values = yaml.safe_load((repo_root / "msg_configs" / "skyeye_bev.yaml").read_text())["skyeye_bev"]["ros__parameters"]
     assert name in specs and values[name] == specs[name].default
+
+
+def test_launch_file_opens_rviz_with_the_shipped_config(repo_root, tmp_path):
+    import ast
+
+    import yaml
+
+    text = (repo_root / "launch" / "skyeye_bev.launch.py").read_text()
+    ast.parse(text)  # launch/launch_ros are apt-only: parse, not run
+    for arg in ('"rviz"', '"fuse"', '"odom"', '"rviz_config"', "skyeye_bev.rviz", "IfCondition", '"rviz2"'):
+        assert arg in text
+    cfg = yaml.safe_load((repo_root / "launch" / "skyeye_bev.rviz").read_text())["Visualization Manager"]
+    assert cfg["Global Options"]["Fixed Frame"] == "odom"
+    maps = {d["Topic"]["Value"]: d for d in cfg["Displays"] if d["Class"] == "rviz_default_plugins/Map"}
+    assert set(maps) == {"/bev/fused_map", "/bev/fused_costmap", "/bev/semantic_grid", "/bev/occupancy_grid"}
+    for d in maps.values():  # what the node publishes: reliable + transient local, depth 1
+        assert d["Topic"]["Durability Policy"] == "Transient Local" and d["Topic"]["Reliability Policy"] == "Reliable"
+    images = {d["Topic"]["Value"] for d in cfg["Displays"] if d["Class"] == "rviz_default_plugins/Image"}
+    assert images == {"/camera/image_raw", "/bev/color"}
+    assert "launch/*.rviz" in (repo_root / "setup.py").read_text()  # installed beside the launch file
