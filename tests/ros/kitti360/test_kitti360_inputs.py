@@ -175,6 +175,7 @@ def test_bev_release_without_metadata_uses_png_values_as_bev_ids(tmp_path):
     assert rel.has(42) and not rel.has(41) and rel.meta_path is None
     got = rel.tensor(42)
     assert got[5, 5] == 6 and got[100, 100] == 255 and got.shape == (704, 768)
+    assert np.array_equal(BevRelease(d, SEQ).tensor(42), got)  # the bev_ortho folder itself works too
     assert bev_id_of_category("2-wheeler") == 5 and bev_id_of_category("vegetation") == 255
 
 
