@@ -40,6 +40,7 @@ COMMANDS: tuple[str, ...] = (
     "eval_depth",
     "pseudolabel",
     "model_report",
+    "train",
     "export",
     "evaluate",
     "replay",

@@ -1,12 +1,17 @@
-"""Checkpoints that carry their profile: ``save_checkpoint`` / ``load_checkpoint``.
+"""The project's one checkpoint format (DESIGN.md section 7) and its one writer/reader.
 
-File layout (``torch.save`` of a dict, loadable with ``weights_only=True``)::
+Every checkpoint is a ``torch.save`` dict written temp-then-rename::
 
-    {"format": "skyeye-checkpoint", "version": 1,
-     "profile": <profile_to_dict(cfg)>, "state_dict": <SkyEyeNet.state_dict()>, "extra": {...}}
+    {"kind": "skyeye_bev" | "skyeye_depth", "version": 2, "profile": <profile dict>,
+     "config": <resolved train config>, "model": <state_dict>, "optimizer": ..., "scheduler": ...,
+     "rng": ..., "step": int, "epoch": int, ...}
 
-``extra`` is free for the trainer (epoch, optimiser state, metrics) but must hold only
-tensors, numbers, strings, lists and dicts. Writes go to a temporary sibling and are renamed.
+:func:`save_state` / :func:`load_state` write and read any kind (the depth checkpoints of
+:mod:`skyeye_core.depth.checkpoint` use them too); :func:`save_checkpoint` /
+:func:`load_checkpoint` are the BEV-network shorthands (the profile rebuilds the network).
+Files of the first BEV format (``{"format": "skyeye-checkpoint", "version": 1, "state_dict",
+"extra"}``) still load. BEV checkpoints hold only tensors, numbers, strings, lists and dicts and
+load with ``weights_only=True``.
 """
 
 from __future__ import annotations
@@ -18,56 +23,77 @@ from typing import Any
 
 import torch
 
+from ..atomic import atomic_path
 from ..config import ConfigError
 from ..errors import InputError
 from .config import ModelConfig, profile_from_dict, profile_to_dict
 from .skyeye import SkyEyeNet
 
-__all__ = ["CHECKPOINT_FORMAT", "CHECKPOINT_VERSION", "save_checkpoint", "read_checkpoint", "load_checkpoint"]
+__all__ = ["BEV_KIND", "CHECKPOINT_VERSION", "LEGACY_FORMAT", "save_state", "load_state", "save_checkpoint",
+           "read_checkpoint", "load_checkpoint"]
 
-CHECKPOINT_FORMAT = "skyeye-checkpoint"
-CHECKPOINT_VERSION = 1
+BEV_KIND = "skyeye_bev"
+CHECKPOINT_VERSION = 2
+LEGACY_FORMAT = "skyeye-checkpoint"  # version-1 BEV files
+_RESERVED = ("kind", "version", "profile", "model")
 
 
-def save_checkpoint(path: str | os.PathLike, net: SkyEyeNet, extra: dict[str, Any] | None = None) -> Path:
-    """Write ``net`` (weights + its profile) and ``extra`` to ``path`` atomically; returns the path."""
+def save_state(path: str | os.PathLike, kind: str, payload: dict[str, Any], version: int = CHECKPOINT_VERSION) -> Path:
+    """Write ``{"kind": kind, "version": version, **payload}`` to ``path`` (temp file, then rename)."""
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    payload = {
-        "format": CHECKPOINT_FORMAT,
-        "version": CHECKPOINT_VERSION,
-        "profile": profile_to_dict(net.cfg),
-        "state_dict": {k: v.detach().cpu() for k, v in net.state_dict().items()},
-        "extra": dict(extra or {}),
-    }
-    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
-    try:
-        torch.save(payload, tmp)
-        os.replace(tmp, path)
-    finally:
-        if tmp.exists():
-            tmp.unlink()
+    with atomic_path(path) as tmp:
+        torch.save({"kind": kind, "version": version, **payload}, tmp)
     return path
 
 
-def read_checkpoint(path: str | os.PathLike) -> tuple[ModelConfig, dict, dict]:
-    """``(profile, state_dict, extra)`` of a checkpoint; InputError naming the file if it is not one."""
+def load_state(path: str | os.PathLike, kinds: tuple[str, ...], versions: tuple[int, ...] = (CHECKPOINT_VERSION,),
+               weights_only: bool = True) -> dict:
+    """The checkpoint dict at ``path``; InputError naming the file when it is missing, unreadable,
+    of another kind or of an unsupported version. A version-1 BEV file is converted to the
+    current layout."""
     path = Path(path)
     if not path.is_file():
         raise InputError(f"checkpoint {path}: file not found")
     try:
-        payload = torch.load(path, map_location="cpu", weights_only=True)
+        state = torch.load(path, map_location="cpu", weights_only=weights_only)
     except Exception as exc:  # torch raises several types for bad files
-        raise InputError(f"checkpoint {path}: not a torch checkpoint ({str(exc).splitlines()[0]})") from None
-    if not isinstance(payload, dict) or payload.get("format") != CHECKPOINT_FORMAT:
-        raise InputError(f"checkpoint {path}: not a SkyEye checkpoint (no format '{CHECKPOINT_FORMAT}')")
-    if payload.get("version") != CHECKPOINT_VERSION:
-        raise InputError(f"checkpoint {path}: version {payload.get('version')!r} unsupported; expected {CHECKPOINT_VERSION}")
+        raise InputError(f"checkpoint {path}: not a readable torch checkpoint ({str(exc).splitlines()[0]})") from None
+    if isinstance(state, dict) and state.get("format") == LEGACY_FORMAT and BEV_KIND in kinds:
+        if state.get("version") != 1:
+            raise InputError(f"checkpoint {path}: version {state.get('version')!r} unsupported")
+        state = {"kind": BEV_KIND, "version": CHECKPOINT_VERSION, "profile": state.get("profile"),
+                 "model": state.get("state_dict", {}), **dict(state.get("extra") or {})}
+    kind = state.get("kind") if isinstance(state, dict) else None
+    if kind not in kinds:
+        what = " or ".join(kinds)
+        raise InputError(f"checkpoint {path}: not a SkyEye checkpoint of kind {what} (kind {kind!r})")
+    if state.get("version") not in versions:
+        raise InputError(f"checkpoint {path}: version {state.get('version')!r} unsupported; expected {list(versions)}")
+    return state
+
+
+def save_checkpoint(path: str | os.PathLike, net: SkyEyeNet, extra: dict[str, Any] | None = None) -> Path:
+    """Write ``net`` (weights + its profile) and ``extra`` (config, optimizer, scheduler, rng,
+    step, epoch, ...) to ``path`` atomically; returns the path."""
+    extra = dict(extra or {})
+    bad = [k for k in _RESERVED if k in extra]
+    if bad:
+        raise ValueError(f"save_checkpoint: extra may not set {bad}")
+    model = net.module if hasattr(net, "module") else net
+    payload = {"profile": profile_to_dict(model.cfg),
+               "model": {k: v.detach().cpu() for k, v in model.state_dict().items()}, **extra}
+    return save_state(path, BEV_KIND, payload)
+
+
+def read_checkpoint(path: str | os.PathLike) -> tuple[ModelConfig, dict, dict]:
+    """``(profile, state_dict, extra)`` of a BEV checkpoint (extra: every other key)."""
+    state = load_state(path, (BEV_KIND,))
     try:
-        cfg = profile_from_dict(payload["profile"], f"checkpoint {path}: profile")
+        cfg = profile_from_dict(state["profile"], f"checkpoint {path}: profile")
     except (KeyError, ConfigError) as exc:
         raise InputError(f"checkpoint {path}: bad profile ({exc})") from None
-    return cfg, payload.get("state_dict", {}), payload.get("extra", {})
+    extra = {k: v for k, v in state.items() if k not in _RESERVED}
+    return cfg, state.get("model", {}), extra
 
 
 def load_checkpoint(path: str | os.PathLike, map_location: str | torch.device = "cpu") -> tuple[SkyEyeNet, dict]:

@@ -74,6 +74,41 @@ class FvHead(nn.Module):
         """Depth-flattened frustum features ``(B, C, Hf, Wf)``."""
         return self.frustum(V, K_feat, feat_hw, R_cam_grid).mean(dim=2)
 
+    def render_moved(self, V0: torch.Tensor, K_feat: torch.Tensor, feat_hw: tuple[int, int],
+                     T_cam0_cami: torch.Tensor, out_hw: tuple[int, int] | None = None,
+                     R_cam_grid: torch.Tensor | None = None) -> torch.Tensor:
+        """FV logits of S other cameras rendered straight from frame 0's grid (stage 1, one interpolation).
+
+        Each frustum point of camera i is carried into camera 0 (``T_cam0_cami``) and sampled from
+        ``V0``: the same point ``warp_voxels`` + :meth:`forward` reads, without resampling the grid
+        first (one trilinear lookup instead of two; all S cameras in one grid_sample).
+
+        Args:
+            V0: ``(B, C, Z, Y, X)`` voxels of frame 0.
+            K_feat: ``(B, 3, 3)`` feature-level intrinsics (same camera in every frame).
+            T_cam0_cami: ``(B, S, 4, 4)`` transforms carrying camera-i points into camera 0 (metres).
+            out_hw: label size (None: feature size).
+            R_cam_grid: optional ``(B, 3, 3)`` camera-from-grid rotation.
+        Returns:
+            ``(B, S, num_classes, *out_hw)``.
+        """
+        b, s = T_cam0_cami.shape[:2]
+        pts = frustum_points(K_feat.to(V0.dtype), feat_hw, self.depths_m)  # (B, D, Hf, Wf, 3)
+        d, hf, wf = pts.shape[1:4]
+        T = T_cam0_cami.to(V0.dtype)
+        flat = pts.reshape(b, 1, -1, 3)
+        moved = flat @ T[:, :, :3, :3].transpose(-1, -2) + T[:, :, None, :3, 3]  # (B, S, N, 3) camera-0 points
+        if R_cam_grid is not None:
+            moved = moved @ R_cam_grid.to(V0.dtype)[:, None]
+        grid = grid_metres_to_unit(moved, self.grid).view(b, s * d, hf, wf, 3)
+        sampled = F.grid_sample(V0, grid, mode="bilinear", padding_mode="zeros", align_corners=False)
+        feats = sampled.view(b, -1, s, d, hf, wf).mean(dim=3)  # (B, C, S, Hf, Wf)
+        feats = feats.transpose(1, 2).reshape(b * s, -1, hf, wf)
+        logits = self.classifier(feats)
+        if out_hw is not None and tuple(out_hw) != tuple(logits.shape[-2:]):
+            logits = F.interpolate(logits, size=tuple(out_hw), mode="bilinear", align_corners=False)
+        return logits.view(b, s, *logits.shape[1:])
+
     def forward(self, V: torch.Tensor, K_feat: torch.Tensor, feat_hw: tuple[int, int],
                 out_hw: tuple[int, int] | None = None, R_cam_grid: torch.Tensor | None = None) -> torch.Tensor:
         """FV logits ``(B, num_classes, *out_hw)`` (``out_hw`` None: feature resolution)."""

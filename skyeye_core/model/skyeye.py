@@ -117,6 +117,17 @@ class SkyEyeNet(nn.Module):
         hw = lifted.image_hw if out_hw is None else out_hw
         return self.fv_head(voxels, lifted.K_feat, lifted.feat_hw, hw, lifted.R_cam_grid)
 
+    def fv_logits_moved(self, voxels: torch.Tensor, lifted: Lifted, T_cami_cam0: torch.Tensor,
+                        out_hw: tuple[int, int] | None = None) -> torch.Tensor:
+        """FV logits ``(B, S, 10, *out_hw)`` of S later frames rendered from ``V0`` directly.
+
+        ``T_cami_cam0 (B, S, 4, 4)`` as for :func:`~skyeye_core.model.warp.warp_voxels`; equals
+        ``fv_logits(warp_voxels(V0, T), lifted, out_hw)`` up to the second interpolation (tested).
+        """
+        T = torch.linalg.inv(T_cami_cam0.to(torch.float64)).to(voxels.dtype)
+        hw = lifted.image_hw if out_hw is None else out_hw
+        return self.fv_head.render_moved(voxels, lifted.K_feat, lifted.feat_hw, T, hw, lifted.R_cam_grid)
+
     def bev_logits(self, voxels: torch.Tensor) -> torch.Tensor:
         """BEV logits ``(B, 8, *grid.bev_shape_zx)``."""
         return self.bev_head(voxels)

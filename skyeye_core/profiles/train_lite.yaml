@@ -1,0 +1,36 @@
+# skyeye train defaults for the "lite" profile (CPU: a 2-core box trains both stages in minutes to
+# hours). Every field is a TrainConfig field (skyeye_core/train/config.py); docs/training.md explains
+# each deviation from the paper's recipe (train_paper.yaml).
+steps: 0                      # 0 = epochs x samples / batch
+epochs: 4.0                   # at 100 % of the labels (scaled by the Table 2 protocol for --percent)
+scale_epochs_with_percent: true
+batch_size: 4
+lr: 0.005                     # stage 1 (paper)
+lr_explicit: 0.005            # stage 2: the official code's 0.005 (paper: 0.001); short CPU runs need the larger step
+momentum: 0.9
+nesterov: false
+weight_decay: 0.0001
+milestones: [0.75, 0.9]
+gammas: [0.5, 0.2]
+ohem: 0.25
+ohem_count_ignored: false
+implicit_weights: [1.0, 0.84, 0.68, 0.52, 0.36, 0.2]
+implicit_offsets_per_step: 3  # offset 0 + 2 of the other 5 per sample and step (unbiased weights)
+fv_loss_stride: 4             # FV loss at 176 x 48 (labels sampled at pixel centres)
+fv_render: direct
+flip: true
+brightness: 0.2
+contrast: 0.2
+saturation: 0.2
+train_image_wh: null          # the profile's 704 x 192
+precision: auto               # bf16 autocast on AMX / AVX512-BF16 CPUs and CUDA
+channels_last: true
+num_threads: 0
+num_workers: 0
+device: auto
+seed: 0
+log_every: 10
+checkpoint_every: 200
+keep_checkpoints: 3
+time_limit_min: null
+stop_at_step: 0

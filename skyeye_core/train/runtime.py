@@ -1,0 +1,105 @@
+"""Where and how a training process runs: device, torchrun/DDP, precision, memory format.
+
+* Distributed: under ``torchrun`` (``WORLD_SIZE`` > 1 in the environment) the process group is
+  initialised from the environment: NCCL on CUDA (one GPU per ``LOCAL_RANK``, BatchNorm converted
+  to SyncBatchNorm), gloo on CPU. One plain process needs nothing.
+* Precision ``auto``: bf16 autocast on CUDA and on CPUs with AMX or AVX512-BF16 (oneDNN runs
+  bf16 convs several times faster there; weights, optimizer state and losses stay fp32), else fp32.
+* ``channels_last``: the 2-D convs in NHWC and the 3-D refinement in NDHWC (oneDNN's fast path
+  for bf16 Conv3d); inputs of the refinement are converted by a forward pre-hook, the model code
+  and the ONNX export are unchanged.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+from dataclasses import dataclass
+from pathlib import Path
+
+import torch
+from torch import nn
+
+__all__ = ["Runtime", "setup_runtime", "cpu_has_bf16", "autocast", "apply_channels_last", "teardown"]
+
+
+@dataclass
+class Runtime:
+    """Process placement: ``world`` processes, this one is ``rank`` on ``device``."""
+
+    device: torch.device
+    world: int = 1
+    rank: int = 0
+    local_rank: int = 0
+    distributed: bool = False
+
+    @property
+    def main(self) -> bool:
+        return self.rank == 0
+
+
+def cpu_has_bf16() -> bool:
+    """True when /proc/cpuinfo lists AMX-BF16 or AVX512-BF16."""
+    try:
+        flags = Path("/proc/cpuinfo").read_text()
+    except OSError:
+        return False
+    return " amx_bf16" in flags or " avx512_bf16" in flags
+
+
+def setup_runtime(device: str = "auto") -> Runtime:
+    """Initialise the process group under torchrun and pick the device."""
+    world = int(os.environ.get("WORLD_SIZE", "1"))
+    rank = int(os.environ.get("RANK", "0"))
+    local = int(os.environ.get("LOCAL_RANK", "0"))
+    use_cuda = device == "cuda" or (device == "auto" and torch.cuda.is_available())
+    if device == "cuda" and not torch.cuda.is_available():
+        raise ValueError("device cuda: no CUDA device is available")
+    dev = torch.device("cuda", local % max(1, torch.cuda.device_count())) if use_cuda else torch.device("cpu")
+    if use_cuda:
+        torch.cuda.set_device(dev)
+    distributed = world > 1
+    if distributed and not torch.distributed.is_initialized():
+        torch.distributed.init_process_group(backend="nccl" if use_cuda else "gloo")
+    return Runtime(dev, world, rank, local, distributed)
+
+
+def teardown(rt: Runtime) -> None:
+    """Destroy the process group this module created."""
+    if rt.distributed and torch.distributed.is_initialized():
+        torch.distributed.destroy_process_group()
+
+
+def resolve_precision(precision: str, device: torch.device) -> torch.dtype | None:
+    """The autocast dtype (None = fp32) of a ``precision`` setting on ``device``."""
+    if precision == "fp32":
+        return None
+    if precision == "bf16":
+        return torch.bfloat16
+    if device.type == "cuda":
+        return torch.bfloat16 if torch.cuda.is_bf16_supported() else None
+    return torch.bfloat16 if cpu_has_bf16() else None
+
+
+def autocast(device: torch.device, dtype: torch.dtype | None):
+    """Autocast context for ``dtype`` on ``device`` (a no-op context for fp32)."""
+    if dtype is None:
+        return contextlib.nullcontext()
+    return torch.autocast(device.type, dtype=dtype)
+
+
+def _to_ndhwc(module: nn.Module, args: tuple) -> tuple:
+    return (args[0].contiguous(memory_format=torch.channels_last_3d),) + tuple(args[1:])
+
+
+def apply_channels_last(net: nn.Module) -> None:
+    """NHWC for 4-D conv weights, NDHWC for the 3-D refinement and its input (in place)."""
+    for m in net.modules():
+        if isinstance(m, nn.Conv2d):
+            m.weight.data = m.weight.data.contiguous(memory_format=torch.channels_last)
+        elif isinstance(m, nn.Conv3d):
+            m.weight.data = m.weight.data.contiguous(memory_format=torch.channels_last_3d)
+    refine = getattr(net, "refine", None)
+    if refine is not None and not getattr(refine, "_skyeye_ndhwc", False):
+        refine.register_forward_pre_hook(_to_ndhwc)
+        refine._skyeye_ndhwc = True

@@ -1,0 +1,259 @@
+"""``train``: both SkyEye training stages on extract directories (``skyeye train``).
+
+Run directory (DESIGN.md section 7): ``RUN/config.yaml`` (resolved profile + train config +
+stage, labels, percent, extracts, init), ``RUN/subset.json`` (explicit stage), ``RUN/last.pt`` and
+``RUN/step_NNNNNN.pt`` (the project checkpoint format, temp-then-rename), ``RUN/metrics.jsonl``,
+``RUN/tb/`` (TensorBoard, when installed). ``resume=True`` continues from ``RUN/last.pt`` with
+the same optimizer, LR schedule, sampler position and RNG state, and reaches the weights the
+uninterrupted run reaches.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from pathlib import Path
+
+import torch
+import yaml
+
+from ..atomic import atomic_write_text
+from ..config import config_to_dict
+from ..errors import InputError
+from ..model.checkpoint import read_checkpoint, save_checkpoint
+from ..model.config import load_profile
+from ..model.skyeye import SkyEyeNet
+from ..progress import progress as progress_bar
+from .config import TrainConfig, load_train_config, train_config_to_dict
+from .dataset import TrainSamples, collate
+from .logbook import Logbook
+from .runtime import apply_channels_last, autocast, resolve_precision, setup_runtime, teardown
+from .schedule import StepSampler, lr_at, make_optimizer, total_steps
+from .steps import StageModel, stage_loss
+from .subset import check_percent, draw_subset, load_subset, save_subset
+
+__all__ = ["train", "STAGES", "LABELS"]
+
+STAGES = ("implicit", "explicit")
+LABELS = ("pseudo", "gt")
+# fields that may change between an interrupted run and its --resume
+_RESUME_FREE = ("time_limit_min", "num_threads", "num_workers", "log_every", "stop_at_step", "device")
+
+
+def _check_args(stage: str, labels: str, percent: float) -> float:
+    if stage not in STAGES:
+        raise InputError(f"--stage {stage!r}: expected one of {list(STAGES)}")
+    if labels not in LABELS:
+        raise InputError(f"--labels {labels!r}: expected one of {list(LABELS)}")
+    return check_percent(percent)
+
+
+def _load_init(net: SkyEyeNet, init: Path) -> dict:
+    """Copy a (stage-1) checkpoint's weights into ``net``; InputError for another profile."""
+    cfg, state, extra = read_checkpoint(init)
+    if cfg.name != net.cfg.name or cfg.grid != net.cfg.grid or cfg.encoder != net.cfg.encoder \
+            or cfg.lifting != net.cfg.lifting:
+        raise InputError(f"--init {init}: checkpoint of profile {cfg.name!r}, but training profile {net.cfg.name!r}; "
+                         "initialise from a checkpoint of the same profile")
+    result = net.load_state_dict(state, strict=False)
+    if result.missing_keys or result.unexpected_keys:
+        raise InputError(f"--init {init}: weights do not match the profile ({(result.missing_keys or result.unexpected_keys)[0]})")
+    return extra
+
+
+def _comparable(config: dict) -> dict:
+    return {k: v for k, v in config.get("train", {}).items() if k not in _RESUME_FREE}
+
+
+def train(extract_dirs, *, stage: str, profile: str, out, init=None, labels: str = "pseudo", percent: float = 100.0,
+          config=None, resume: bool = False, overrides: dict | None = None, progress: bool = True) -> dict:
+    """Train stage ``stage`` of the SkyEye network of ``profile`` on ``extract_dirs`` into run directory ``out``.
+
+    Args:
+        extract_dirs: extract directories (``skyeye extract``; explicit: with ``pseudolabels/`` or ``bev_gt/``).
+        stage: ``implicit`` (stage 1, FV labels of later frames through the warped voxels) or
+            ``explicit`` (stage 2, BEV labels).
+        profile: model profile (``lite``, ``paper`` or a YAML file).
+        out: run directory.
+        init: checkpoint to start from (a stage-1 ``last.pt``; same profile).
+        labels: ``pseudo`` (``pseudolabels/``) or ``gt`` (``bev_gt/``, the supervised reference).
+        percent: fraction of each scene's labelled frames used in stage 2 (seeded, ``RUN/subset.json``).
+        config: train config YAML replacing the packaged ``train_<profile>.yaml``.
+        resume: continue ``RUN/last.pt``.
+        overrides: TrainConfig field values (e.g. ``{"steps": 200, "batch_size": 4}``).
+        progress: progress bar / plain progress lines on stderr.
+    Returns:
+        ``{"run", "last", "steps", "samples", "wall_s", "samples_per_s", "final_loss"}``
+        (``steps``/``samples`` done in this call; ``final_loss`` the mean loss of the last log interval).
+    """
+    percent = _check_args(stage, labels, percent)
+    run = Path(out)
+    model_cfg = load_profile(profile)
+    cfg = load_train_config(model_cfg.name if str(profile) == model_cfg.name else str(profile), config, overrides)
+    rt = setup_runtime(cfg.device)
+    try:
+        return _train(list(extract_dirs), stage, model_cfg, cfg, run, init, labels, percent, resume, progress, rt)
+    finally:
+        teardown(rt)
+
+
+def _train(extracts, stage, model_cfg, cfg: TrainConfig, run: Path, init, labels, percent, resume, progress, rt) -> dict:
+    last = run / "last.pt"
+    state = None
+    if resume:
+        if not last.is_file():
+            raise InputError(f"{last}: nothing to resume (no checkpoint in {run}); run without --resume")
+        _, weights, state = read_checkpoint(last)
+        if state.get("stage") != stage:
+            raise InputError(f"{last}: a {state.get('stage')!r} run, not --stage {stage}")
+    elif last.is_file():
+        raise InputError(f"{run}: already holds a run (last.pt); pass --resume to continue it or choose another --out")
+    if cfg.num_threads:
+        torch.set_num_threads(cfg.num_threads)
+    image_wh = tuple(cfg.train_image_wh or model_cfg.image_wh)
+    run_config = {
+        "stage": stage, "labels": labels if stage == "explicit" else None, "percent": percent,
+        "extracts": [str(Path(e)) for e in extracts], "init": str(init) if init else None,
+        "profile": config_to_dict(model_cfg), "train": train_config_to_dict(cfg), "world_size": rt.world,
+        "image_wh": list(image_wh),
+    }
+    if state is not None:
+        old = state.get("config", {})
+        if _comparable(old) != _comparable(run_config) or old.get("percent") != percent or old.get("labels") != run_config["labels"]:
+            raise InputError(f"{last}: trained with another config/percent/labels; --resume needs the same settings")
+    # ---- data ----------------------------------------------------------------------
+    subset = None
+    if stage == "explicit":
+        full = TrainSamples(extracts, stage, labels, image_wh, model_cfg.grid, cfg)
+        if percent < 100.0:
+            sub_path = run / "subset.json"
+            subset = load_subset(sub_path, percent, cfg.seed) if (resume and sub_path.is_file()) else \
+                draw_subset(full.labelled_by_scene(), percent, cfg.seed)
+            data = TrainSamples(extracts, stage, labels, image_wh, model_cfg.grid, cfg, subset=subset)
+        else:
+            subset, data = full.labelled_by_scene(), full
+        if rt.main:
+            save_subset(run / "subset.json", subset, percent, cfg.seed)
+    else:
+        data = TrainSamples(extracts, stage, labels, image_wh, model_cfg.grid, cfg)
+    total = total_steps(cfg, len(data), rt.world, percent if stage == "explicit" else 100.0)
+    # ---- network ------------------------------------------------------------------
+    torch.manual_seed(cfg.seed)
+    net = SkyEyeNet(model_cfg)
+    if state is not None:
+        net.load_state_dict(weights)
+    elif init:
+        _load_init(net, Path(init))
+    unused = net.bev_head if stage == "implicit" else net.fv_head
+    for p in unused.parameters():
+        p.requires_grad_(False)
+    net.to(rt.device)
+    if rt.distributed and rt.device.type == "cuda":
+        net = torch.nn.SyncBatchNorm.convert_sync_batchnorm(net)
+    if cfg.channels_last:
+        apply_channels_last(net)
+    net.train()
+    model = StageModel(net, stage, cfg.fv_render)
+    if rt.distributed:
+        model = torch.nn.parallel.DistributedDataParallel(
+            model, device_ids=[rt.device.index] if rt.device.type == "cuda" else None)
+    base_lr = cfg.base_lr(stage)
+    opt = make_optimizer([p for p in net.parameters() if p.requires_grad], cfg, base_lr)
+    step = 0
+    if state is not None:
+        opt.load_state_dict(state["optimizer"])
+        step = int(state["step"])
+        rng = state.get("rng") or {}
+        if "torch" in rng:
+            torch.set_rng_state(rng["torch"])
+    dtype = resolve_precision(cfg.precision, rt.device)
+    if rt.main:
+        run.mkdir(parents=True, exist_ok=True)
+        atomic_write_text(run / "config.yaml", yaml.safe_dump(run_config, sort_keys=False))
+    book = Logbook(run, enabled=rt.main, start_step=step)
+
+    def snapshot(step_now: int, loss_now: float, complete: bool) -> None:
+        if not rt.main:
+            return
+        epoch = (step_now * rt.world * cfg.batch_size) // len(data)
+        extra = {
+            "config": run_config, "stage": stage,
+            "optimizer": opt.state_dict(),
+            "scheduler": {"kind": "multistep", "base_lr": base_lr, "milestones": list(cfg.milestones),
+                          "gammas": list(cfg.gammas), "total_steps": total, "last_step": step_now},
+            "rng": {"torch": torch.get_rng_state()},
+            "step": step_now, "epoch": int(epoch), "total_steps": total, "complete": complete,
+            "loss": float(loss_now), "precision": str(dtype).replace("torch.", "") if dtype else "float32",
+        }
+        path = run / f"step_{step_now:06d}.pt"
+        save_checkpoint(path, net, extra)
+        save_checkpoint(last, net, extra)
+        if cfg.keep_checkpoints:
+            old = sorted(run.glob("step_*.pt"))[:-cfg.keep_checkpoints]
+            for p in old:
+                p.unlink(missing_ok=True)
+
+    stop_at = min(cfg.stop_at_step or total, total)
+    sampler = StepSampler(len(data), cfg.batch_size, cfg.seed, step, stop_at, rt.world, rt.rank)
+    loader = torch.utils.data.DataLoader(data, batch_sampler=sampler, collate_fn=collate, num_workers=cfg.num_workers,
+                                         persistent_workers=False)
+    limit_s = None if cfg.time_limit_min is None else 60.0 * cfg.time_limit_min
+    t_start = time.perf_counter()
+    t_log, n_log, losses = t_start, 0, []
+    done_steps, final_loss, last_loss = 0, math.nan, math.nan
+    in_update = False
+    bar = progress_bar(total=total, desc=f"train {stage}", unit="step", enabled=progress and rt.main, initial=step)
+    try:
+        for batch in loader:
+            if step >= stop_at:
+                break
+            batch = {k: v.to(rt.device, non_blocking=True) for k, v in batch.items()}
+            if cfg.channels_last:
+                batch["image"] = batch["image"].contiguous(memory_format=torch.channels_last)
+            lr = lr_at(step, total, base_lr, cfg.milestones, cfg.gammas)
+            for g in opt.param_groups:
+                g["lr"] = lr
+            with autocast(rt.device, dtype):
+                loss = stage_loss(model, batch, cfg, stage)
+            if not torch.isfinite(loss):
+                raise FloatingPointError(f"{run}: loss became {loss.item()} at step {step}; lower the learning rate")
+            opt.zero_grad(set_to_none=True)
+            loss.backward()
+            in_update = True
+            opt.step()
+            in_update = False
+            step += 1
+            done_steps += 1
+            last_loss = float(loss.detach())
+            losses.append(last_loss)
+            n_log += batch["image"].shape[0] * rt.world
+            bar.update(1)
+            if step % cfg.log_every == 0 or step == total:
+                now = time.perf_counter()
+                sps = n_log / max(now - t_log, 1e-9)
+                final_loss = sum(losses) / len(losses)
+                rec = {"step": step, "epoch": (step * rt.world * cfg.batch_size) / len(data), "loss": final_loss,
+                       "lr": lr, "samples_per_s": sps, "wall_s": now - t_start}
+                book.log(rec)
+                bar.set_postfix(loss=f"{final_loss:.4f}", samples_s=f"{sps:.2f}")
+                t_log, n_log, losses = now, 0, []
+            if step % cfg.checkpoint_every == 0 and step < total:
+                snapshot(step, last_loss, False)
+            if limit_s is not None and time.perf_counter() - t_start >= limit_s:
+                break
+    except KeyboardInterrupt:
+        if not in_update and done_steps:
+            snapshot(step, last_loss, False)
+        raise
+    finally:
+        bar.close()
+        book.close()
+    if losses:
+        final_loss = sum(losses) / len(losses)
+    if done_steps or state is None:
+        snapshot(step, last_loss if done_steps else math.nan, step >= total)
+    wall = time.perf_counter() - t_start
+    samples = done_steps * cfg.batch_size * rt.world
+    return {"run": str(run), "last": str(last), "steps": done_steps, "samples": samples, "wall_s": wall,
+            "samples_per_s": samples / wall if wall > 0 else 0.0, "final_loss": final_loss,
+            "total_steps": total, "step": step, "complete": step >= total}
