@@ -152,25 +152,25 @@ def demo(bag: str | Path | None = None, model: str | Path | None = None, out: st
 # ---- make demo-train -------------------------------------------------------------------------------------------
 DEMO_TRAIN_OUT = REPO_ROOT / "runs" / "demo-train"
 DEPTH_MODEL = REPO_ROOT / "models" / "depth_lite.pt"
-DEMO_TRAIN_STEPS = 60  # optimiser steps per stage: minutes on 2 cores; a pipeline check, not a good model
+DEMO_TRAIN_STEPS = 30  # optimiser steps per stage (batch 2): minutes on 2 cores; a pipeline check, not a good model
+DEMO_TRAIN_EVERY = 2  # every 2nd frame of the drive (100 of the sample drive's 200)
 
 
 def _pipeline(bag: Path, work: Path, steps: int) -> list[tuple[str, list[str] | None, str]]:
-    """``[(step, skyeye argv or None to skip, note)]`` of the small pipeline."""
+    """``[(step, skyeye argv or None to skip, note)]`` of the small pipeline (``work`` starts empty)."""
     ex = str(work / "extract")
-    depth = (["predict-depth", ex, "--checkpoint", str(DEPTH_MODEL), "--overwrite"], "") if DEPTH_MODEL.is_file() \
+    depth = (["predict-depth", ex, "--checkpoint", str(DEPTH_MODEL)], "") if DEPTH_MODEL.is_file() \
         else (None, f"skipped: no {DEPTH_MODEL.relative_to(REPO_ROOT)} (pseudolabels use geometric depth)")
+    train = ["--steps", str(steps), "--batch-size", "2", "--no-progress"]
     return [
-        ("extract", ["extract", str(bag), "--out", ex, "--overwrite"], ""),
+        ("extract", ["extract", str(bag), "--out", ex, "--every", str(DEMO_TRAIN_EVERY), "--no-progress"], ""),
         ("depth", *depth),
-        ("pseudolabels", ["pseudolabel", ex, "--depth", "geometric", "--overwrite"], ""),
-        ("stage 1 (implicit)", ["train", ex, "--stage", "implicit", "--out", str(work / "stage1"), "--steps",
-                                str(steps), "--overwrite"], ""),
+        ("pseudolabels", ["pseudolabel", ex, "--depth", "geometric", "--quiet"], ""),
+        ("stage 1 (implicit)", ["train", ex, "--stage", "implicit", "--out", str(work / "stage1"), *train], ""),
         ("stage 2 (explicit)", ["train", ex, "--stage", "explicit", "--init", str(work / "stage1" / "last.pt"),
-                                "--out", str(work / "stage2"), "--steps", str(steps), "--overwrite"], ""),
-        ("export", ["export", str(work / "stage2" / "last.pt"), "--out", str(work / "model.onnx"), "--overwrite"], ""),
-        ("replay", ["replay", str(bag), "--model", str(work / "model.onnx"), "--out", str(work / "replay"),
-                    "--overwrite"], ""),
+                                "--out", str(work / "stage2"), *train], ""),
+        ("export", ["export", str(work / "stage2" / "last.pt"), "--out", str(work / "model.onnx")], ""),
+        ("replay", ["replay", str(bag), "--model", str(work / "model.onnx"), "--out", str(work / "replay")], ""),
     ]
 
 
@@ -178,8 +178,10 @@ def demo_train(bag: str | Path | None = None, out: str | Path | None = None, ste
     """Run the whole pipeline from ``bag`` (default the sample drive) at a small size, printing each step's time.
 
     Every step is a ``skyeye`` sub-command in a child process (the same commands a user runs); a sub-command that
-    this checkout does not have yet stops the pipeline with a clear line. Returns the exit status (0 = all ran).
+    this checkout does not have yet stops the pipeline with a clear line. ``out`` (default ``runs/demo-train``) is
+    emptied first. Returns the exit status (0 = all ran).
     """
+    import shutil
     import subprocess
     import sys
     import time
@@ -188,7 +190,9 @@ def demo_train(bag: str | Path | None = None, out: str | Path | None = None, ste
 
     bag = Path(bag) if bag is not None else SAMPLE_BAG
     work = Path(out) if out is not None else DEMO_TRAIN_OUT
-    work.mkdir(parents=True, exist_ok=True)
+    if work.exists():  # the demo's own scratch directory: every run starts from nothing
+        shutil.rmtree(work)
+    work.mkdir(parents=True)
     have = {m.NAME for m in command_modules()}
     times: list[tuple[str, str]] = []
     status = 0
