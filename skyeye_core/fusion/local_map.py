@@ -11,8 +11,8 @@ contrary observations. A cell outside the frame's field of view (or unknown in t
 not touched: it keeps its evidence. The fused class is ``argmax_c e_c``, the fused confidence
 ``max_c e_c / sum_c e_c``; a cell never observed since it entered the window is unknown (255).
 
-Memory is fixed by the map size (``n*n*(4*C + 18)`` bytes, 14.5 MB at the lite grid for 80 m):
-the window re-centres by whole cells on a ring buffer, clearing only the cells that enter.
+Memory is fixed by the map size (``n*n*(8*C + 42)`` bytes with the preallocated work arrays: 30.7 MB at the lite
+grid for 80 m): the window re-centres by whole cells on a ring buffer, clearing only the cells that enter.
 """
 
 from __future__ import annotations
@@ -86,7 +86,7 @@ class LocalMap:
             raise InputError(f"LocalMap: {self.num_classes} classes; expected 1..254")
         self.window = RollingWindow(grid.bev_cell_m, self.config.size_m)
         n = self.window.n
-        self._decay = decay_table(self.config, self.class_names)
+        self.decay = decay_table(self.config, self.class_names)  # (C,) per-class retention, for reference
         # Evidence e_c = S[c] * G[group(c)]: one scale per decay group (static, dynamic) per cell, so an
         # observation multiplies 2 scales instead of C evidences and adds to one S entry only.
         dyn = {BEV_CLASSES[i] for i in BEV_DYNAMIC}
