@@ -219,3 +219,19 @@ def test_an_extra_sink_sees_every_frame_and_adds_messages_to_the_bag(tiny_bag, k
     assert res.metrics["counting"] == {"n": 4} and sink.stamps == sorted(sink.stamps)
     with BagReader(res.out / "bev.mcap") as r:
         assert r.topics["/bev/test_topic"].count == 4
+
+
+def test_node_parameter_file_applies_offline_as_in_the_node(tiny_bag, known_lite_model, tmp_path, repo_root):
+    import yaml
+
+    from skyeye_ros.convert import occupancy_to_bev
+
+    doc = yaml.safe_load((repo_root / "msg_configs" / "skyeye_bev.yaml").read_text())
+    doc["skyeye_bev"]["ros__parameters"]["confidence_threshold"] = 0.95  # the known model's confidence is 0.9
+    params = tmp_path / "params.yaml"
+    params.write_text(yaml.safe_dump(doc))
+    res = replay(tiny_bag, known_lite_model, tmp_path / "out", params_file=params, video="none", **QUIET)
+    with BagReader(res.out / "bev.mcap") as r:
+        grids = [occupancy_to_bev(m)[0] for _, _, _, m in r.messages(["/bev/semantic_grid"])]
+    assert len(grids) == 4 and all((g == -1).all() for g in grids)  # every cell below the threshold: unknown
+    assert res.metrics["miou"] == 0.0 and res.metrics["coverage"] == 0.0  # unknown on known GT = a miss
