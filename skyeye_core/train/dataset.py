@@ -174,7 +174,7 @@ class TrainSamples(torch.utils.data.Dataset):
         if self.stage == "implicit" and cfg.implicit_offsets_per_step and cfg.implicit_offsets_per_step < len(sample["fv"]):
             n = len(sample["fv"])
             k = cfg.implicit_offsets_per_step - 1
-            pick = [0] + sorted(1 + rng.choice(n - 1, size=k, replace=False).tolist()) if k > 0 else [0]
+            pick = [0] + sorted((1 + rng.choice(n - 1, size=k, replace=False)).tolist()) if k > 0 else [0]
             wts = sample["weights"].copy()
             wts[1:] *= (n - 1) / max(k, 1)  # unbiased: E[sum of kept weights x loss] = full loss
             sample["fv"], sample["T_cami_cam0"], sample["weights"] = (

@@ -2,19 +2,17 @@
 
 from __future__ import annotations
 
-import shutil
 from pathlib import Path
 
-import numpy as np
 import yaml
 
-from skyeye_core.data.files import write_label_png
-from skyeye_core.geometry import GridSpec, tensor_to_picture
+from skyeye_core.data.files import read_label_png, write_label_png
+from skyeye_core.geometry import GridSpec
 from skyeye_core.sim import SMALL_TOWN
 
 # 12 x 4 x 10 voxels of 2 m in front of the camera (symmetric in x: the flip keeps cells); BEV 2x2 cells per voxel.
 TINY_GRID = GridSpec(x_min_m=-12.0, y_min_m=-6.0, z_min_m=0.0, voxel_m=2.0, num_x=12, num_y=4, num_z=10, bev_subdiv=2)
-TINY_WH = (192, 64)
+TINY_WH = (192, 64)  # the simulator keeps the 1408x376 aspect within 1.5x
 
 TINY_PROFILE = {
     "name": "tiny", "image_wh": list(TINY_WH), "grid": TINY_GRID.to_dict(),
@@ -24,7 +22,7 @@ TINY_PROFILE = {
 
 # fast, deterministic settings; steps given per test
 TINY_TRAIN = {"steps": 4, "batch_size": 2, "lr": 0.02, "lr_explicit": 0.02, "log_every": 1, "checkpoint_every": 2,
-              "keep_checkpoints": 0, "num_threads": 1, "precision": "fp32", "fv_loss_stride": 2}
+              "keep_checkpoints": 0, "num_threads": 1, "precision": "fp32", "fv_loss_stride": 2, "device": "cpu"}
 
 
 def write_tiny_profile(tmp: Path) -> Path:
@@ -34,32 +32,14 @@ def write_tiny_profile(tmp: Path) -> Path:
 
 
 def write_tiny_extract(out: Path, seed: int = 3, frames: int = 16, pseudolabels: bool = True) -> Path:
-    """A simulated drive at 96x64 on the tiny grid; ``pseudolabels/`` = bev_gt with the far half unknown."""
+    """A simulated drive on the tiny grid; ``pseudolabels/`` = bev_gt with the far half unknown."""
     from tests.core.pseudolabels.pl_sim_extract import write_sim_extract
 
     path = write_sim_extract(out, seed, frames, image_wh=TINY_WH, grid=TINY_GRID, config=SMALL_TOWN)
     if pseudolabels:
         (path / "pseudolabels").mkdir(exist_ok=True)
         for f in sorted((path / "bev_gt").glob("*.png")):
-            from skyeye_core.data.files import read_label_png
-
-            pic = read_label_png(f)
-            pic = pic.copy()
-            pic[: pic.shape[0] // 2] = 255  # picture view: top = far
+            pic = read_label_png(f).copy()
+            pic[: pic.shape[0] // 2] = 255  # picture view: top rows = far
             write_label_png(path / "pseudolabels" / f.name, pic)
     return path
-
-
-_CACHE: dict = {}
-
-
-def cached_extract(tmp_factory, name: str = "drive", **kw) -> Path:
-    """One extract per test session (copied into the test's tmp dir by the caller when it writes)."""
-    key = (name, tuple(sorted(kw.items())))
-    if key not in _CACHE:
-        _CACHE[key] = write_tiny_extract(tmp_factory.mktemp(name) / "ex", **kw)
-    return _CACHE[key]
-
-
-__all__ = ["TINY_GRID", "TINY_WH", "TINY_PROFILE", "TINY_TRAIN", "write_tiny_profile", "write_tiny_extract",
-           "cached_extract", "shutil", "np", "tensor_to_picture"]
