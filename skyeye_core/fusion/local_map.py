@@ -11,12 +11,13 @@ contrary observations. A cell outside the frame's field of view (or unknown in t
 not touched: it keeps its evidence. The fused class is ``argmax_c e_c``, the fused confidence
 ``max_c e_c / sum_c e_c``; a cell never observed since it entered the window is unknown (255).
 
-Memory is fixed by the map size (``n*n*(8*C + 42)`` bytes with the preallocated work arrays: 30.7 MB at the lite
+Memory is fixed by the map size (``n*n*(8*C + 34)`` bytes with the preallocated work arrays: 28.4 MB at the lite
 grid for 80 m): the window re-centres by whole cells on a ring buffer, clearing only the cells that enter.
 """
 
 from __future__ import annotations
 
+import cv2
 import numpy as np
 
 from ..classes import BEV_CLASSES, BEV_DYNAMIC, IGNORE_ID
@@ -96,11 +97,10 @@ class LocalMap:
         self._scale = np.ones((2, n * n), np.float32)  # G (2, n*n)
         self._id_lut = np.full(256, IGNORE_ID, np.uint8)  # ids the model does not list -> no observation
         self._id_lut[: self.num_classes] = np.arange(self.num_classes)
-        self._group_of_k = np.zeros(256, np.intp)
-        self._group_of_k[: self.num_classes] = self._group
+        self._dyn_lut = np.zeros(256, np.uint8)  # class id -> 1 for the dynamic group
+        self._dyn_lut[: self.num_classes] = self._group
         self._id_mask = np.int32((1 << max(1, (self.num_classes - 1).bit_length())) - 1)
         self._class_ids = np.arange(self.num_classes, dtype=np.int32)[:, None]
-        self._arange = np.arange(n * n, dtype=np.intp)
         self._work_g = np.empty(2 * n * n, np.float32)
         self._work_e = np.empty(self.num_classes * n * n, np.float32)
         self._work_i = np.empty(n * n, np.intp)
@@ -117,7 +117,7 @@ class LocalMap:
     def nbytes(self) -> int:
         """Bytes held by the map's arrays (fixed by the size, never by the drive's length)."""
         return sum(a.nbytes for a in (self._scaled, self._scale, self._classes, self._confidence, self._out_classes,
-                                      self._out_confidence, self._arange, self._work_g, self._work_e, self._work_i))
+                                      self._out_confidence, self._work_g, self._work_e, self._work_i))
 
     def reset(self) -> None:
         """Forget everything (after an odometry jump); the next update places the window again."""
@@ -172,8 +172,11 @@ class LocalMap:
             if conf.shape != cls.shape:
                 raise InputError(f"bev_confidence: expected {cls.shape}, got {conf.shape}")
         # An observation: a known class id with a confidence > 0 (and >= min_confidence); NaN never is one.
-        ok = conf >= self.config.min_confidence if self.config.min_confidence > 0 else conf > 0
-        cls = np.where(ok, self._id_lut[cls], np.uint8(IGNORE_ID))
+        # (OpenCV LUT / compare: ~10x faster than the numpy equivalents on a lite frame.)
+        cls, conf = np.ascontiguousarray(cls), np.ascontiguousarray(conf)
+        minc = self.config.min_confidence
+        ok = cv2.compare(conf, float(minc), cv2.CMP_GE) if minc > 0 else cv2.compare(conf, 0.0, cv2.CMP_GT)
+        cls = cv2.bitwise_or(cv2.LUT(cls, self._id_lut), cv2.bitwise_not(ok))
         T = np.asarray(T_odom_grid, dtype=np.float64)
         ground_affine(T, ground_y_m)  # validates the pose before anything changes
         if recentre or not self.started:
@@ -209,9 +212,8 @@ class LocalMap:
         np.multiply(k, nn, out=flat, dtype=np.intp)
         flat += idx
         sf = self._scaled.reshape(-1)
-        inc = self._group_of_k[k] * N
-        inc += self._arange[:N]
-        inc = g.reshape(-1)[inc]  # the scale of each observed class's group
+        dyn = cv2.LUT(k, self._dyn_lut).reshape(-1).view(bool)
+        inc = np.where(dyn, g[1], g[0])  # the scale of each observed class's group
         np.divide(w, inc, out=inc)
         sf[flat] += inc
         e = self._work_e[: C * N].reshape(C, N)
