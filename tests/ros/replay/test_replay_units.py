@@ -235,3 +235,20 @@ def test_node_parameter_file_applies_offline_as_in_the_node(tiny_bag, known_lite
         grids = [occupancy_to_bev(m)[0] for _, _, _, m in r.messages(["/bev/semantic_grid"])]
     assert len(grids) == 4 and all((g == -1).all() for g in grids)  # every cell below the threshold: unknown
     assert res.metrics["miou"] == 0.0 and res.metrics["coverage"] == 0.0  # unknown on known GT = a miss
+
+
+def test_compare_adds_a_row_and_comparison_maps(tiny_bag, known_lite_model, lite_model, tmp_path):
+    import cv2
+
+    res = replay(tiny_bag, known_lite_model, tmp_path / "out", compare=lite_model, every=4, video="none", **QUIET)
+    m = res.metrics
+    assert m["compare"]["frames"] == 4 and m["replay"]["compare_path"] == str(lite_model)
+    md = (res.out / "metrics.md").read_text()
+    assert "known_lite (test)" in md and "lite-random-" in md and "IPM" in md
+    sheet = cv2.cvtColor(cv2.imread(str(res.out / "frames" / "000000.png")), cv2.COLOR_BGR2RGB)
+    # four panels (prediction, other, GT, comparison) of 384 columns, under the camera image
+    assert sheet.shape[1] == 4 * 384
+    comparison = sheet[-352:, 3 * 384:]
+    colours = {tuple(c) for c in comparison.reshape(-1, 3)}
+    assert colours <= {P.RIGHT, P.WRONG, P.ONLY_THIS, P.ONLY_OTHER, P.UNKNOWN}
+    assert P.WRONG in colours and (P.ONLY_THIS in colours or P.ONLY_OTHER in colours)
