@@ -252,3 +252,17 @@ def test_compare_adds_a_row_and_comparison_maps(tiny_bag, known_lite_model, lite
     colours = {tuple(c) for c in comparison.reshape(-1, 3)}
     assert colours <= {P.RIGHT, P.WRONG, P.ONLY_THIS, P.ONLY_OTHER, P.UNKNOWN}
     assert P.WRONG in colours and (P.ONLY_THIS in colours or P.ONLY_OTHER in colours)
+
+
+def test_mp4_video_has_the_frames_and_size(tmp_path):
+    import cv2
+
+    vw = P.VideoWriter("mp4", fps=10.0)
+    for i in range(5):
+        vw.add(np.full((144, 200, 3), 40 * i, np.uint8))
+    assert vw.write(tmp_path) == "replay.mp4"
+    cap = cv2.VideoCapture(str(tmp_path / "replay.mp4"))
+    assert int(cap.get(cv2.CAP_PROP_FRAME_COUNT)) == 5
+    ok, frame = cap.read()
+    assert ok and frame.shape == (144, 200, 3)
+    cap.release()
