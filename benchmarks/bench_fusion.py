@@ -13,7 +13,8 @@
 4. Speed (one core: ``OMP/OPENBLAS/MKL_NUM_THREADS=1``, ``cv2.setNumThreads(1)``): CPU time of
    ``LocalMap.update`` per frame (resampling + evidence update) and of ``LocalMap.view`` (the published arrays),
    at the lite grid and the default 80 m map.
-5. Memory: ``LocalMap.nbytes`` at the start and the end of a drive, and the RSS growth over the timed run.
+5. Memory: ``LocalMap.nbytes`` at the start and the end of a drive, and the peak-RSS growth over the timed run
+   and after its first 20 frames (the map's pages are touched by then).
 
 Run under the heavy-job lock: ``flock /tmp/skyeye_heavy.lock timeout 900 .venv/bin/python benchmarks/bench_fusion.py``
 -> benchmarks/results/fusion.json (summary in benchmarks/results/fusion.md).
@@ -117,7 +118,10 @@ def main(argv=None) -> int:
     nbytes0 = lm.nbytes
     upd, view, cells = [], [], []
     scene_prev = None
-    for scene, pred, conf, T_pred, h in frames:
+    rss_warm = None
+    for j, (scene, pred, conf, T_pred, h) in enumerate(frames):
+        if j == 20:
+            rss_warm = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
         if scene != scene_prev:
             lm.reset()
             scene_prev = scene
@@ -150,7 +154,8 @@ def main(argv=None) -> int:
         "speed_one_core": {"update_cpu_ms": pct(upd), "view_cpu_ms": pct(view), "cells_per_frame": pct(cells),
                            "frames": len(upd)},
         "memory": {"map_bytes_start": nbytes0, "map_bytes_end": lm.nbytes,
-                   "rss_growth_kb_over_timed_run": int(rss1 - rss0)},
+                   "rss_growth_kb_over_timed_run": int(rss1 - rss0),
+                   "rss_growth_kb_after_frame_20": int(rss1 - rss_warm) if rss_warm is not None else None},
         "wall_s": round(time.perf_counter() - t_start, 1),
     }
     out = Path(args.out)
