@@ -112,6 +112,17 @@ def main(argv=None) -> int:
         scorer.add(pred, conf, gt, T_pred, h, T_gt)
         frames.append((scene, pred, conf, T_pred, h))
     quality = scorer.result()
+    static = [n for n in ("road", "sidewalk", "building", "terrain")]
+    dynamic = [n for n in ("person", "two_wheeler", "car", "truck")]
+
+    def mean_of(res: dict, names: list[str]) -> float:
+        return round(float(np.mean([res["per_class"][n] for n in names])), 3)
+
+    quality["by_group"] = {
+        group: {half: {"single": mean_of(quality["single"][half], names), "fused_view": mean_of(quality["view"][half], names)}
+                for half in ("near", "far")}
+        for group, names in (("static", static), ("dynamic", dynamic))
+    }
     # ---- speed and memory (the same frames, fusion only) ----
     rss0 = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
     lm = LocalMap(ex.grid, cfg)
