@@ -25,6 +25,15 @@ def _ints(text: str) -> tuple[int, ...]:
         raise argparse.ArgumentTypeError(f"expected comma-separated integers, got {text!r}") from None
 
 
+def _library_default(name: str):
+    """Default of a keyword of :func:`skyeye_ros.extract.extract` (not a setting of ExtractConfig)."""
+    import inspect
+
+    from skyeye_ros.extract import extract
+
+    return inspect.signature(extract).parameters[name].default
+
+
 def _csv(values) -> str:
     return ",".join(str(v) for v in values)
 
@@ -39,7 +48,8 @@ def add_arguments(p) -> None:
     p.add_argument("--size", type=size_wh, metavar="WxH", help="output image size (default: as recorded)")
     p.add_argument("--every", type=int, metavar="N", help=f"keep every N-th frame of each scene (default {_C.every})")
     p.add_argument("--shard", metavar="i/n", help="write only shard i of n (0-based); merge with --merge")
-    p.add_argument("--workers", type=int, default=1, metavar="K", help="threads decoding/encoding frames (default 1)")
+    p.add_argument("--workers", type=int, metavar="K",
+                   help=f"threads decoding/encoding frames (default {_library_default('workers')})")
     p.add_argument("--merge", action="store_true", help="merge the shards OUT.shard-I-of-N into OUT")
     p.add_argument("--label-tolerance-ms", type=float, metavar="MS",
                    help=f"match FV labels to the nearest image within MS (default {_C.label_tolerance_ms}: "
@@ -127,8 +137,9 @@ def run(args) -> int:
         except ValueError:
             raise InputError(f"--T-base-cam {args.T_base_cam!r}: expected six numbers 'x y z roll pitch yaw'") from None
         T = make_T(rpy_to_R(r, p, yw), np.array([x, y, z]))
-    if args.workers < 1:
+    if args.workers is not None and args.workers < 1:
         raise InputError(f"--workers {args.workers}: expected >= 1")
     extract(args.bags, args.out, topics=args.topics, config=cfg, shard=parse_shard(args.shard) if args.shard else None,
-            workers=args.workers, overwrite=args.overwrite, T_base_cam=T, progress=not args.no_progress)
+            overwrite=args.overwrite, T_base_cam=T, progress=not args.no_progress,
+            **({} if args.workers is None else {"workers": args.workers}))
     return 0
