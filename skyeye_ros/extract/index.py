@@ -115,6 +115,8 @@ def scan_bag(path: str | Path, tm: TopicMap, require_labels: bool = True, need_e
     facts = {"frame": "", "child": "", "wh": None, "grid": None}
     n_msgs = 0
     with open_bag(path) as (reader, damage):
+        skipped = [f"{name}: topic {t} ({s.msgtype}, {s.count} messages) left out: rosbags cannot parse its "
+                   f"definition ({s.reason})" for t, s in reader.skipped_topics.items()]
         roles = choose_roles(name, reader.topics, tm, require_labels, need_extrinsics)
         kind = {roles.image: "img", roles.fv_semantic: "lab", roles.depth_gt: "dep", roles.bev_gt: "bev",
                 roles.odometry: "odom", roles.camera_info: "info", roles.extrinsics: "tf"}
@@ -195,4 +197,6 @@ def scan_bag(path: str | Path, tm: TopicMap, require_labels: bool = True, need_e
     if index.odom_stamps_ns.size == 0:
         raise InputError(f"{name}: topic {roles.odometry} (role odometry) has no usable message"
                          f"{' (' + '; '.join(rejected) + ')' if rejected else ''}")
-    return BagScan(index, roles, first_bad, transforms, facts["frame"], facts["child"], facts["wh"], facts["grid"], n_msgs)
+    scan = BagScan(index, roles, first_bad, transforms, facts["frame"], facts["child"], facts["wh"], facts["grid"], n_msgs)
+    scan.notes.extend(skipped)
+    return scan
