@@ -58,7 +58,6 @@ def frames_of(ex, model, limit: int | None):
     onnx = None
     if model != "double":
         from skyeye_core.export.runtime import OnnxBevModel
-
         from skyeye_ros.node.preprocess import prepare_input
 
         onnx = OnnxBevModel(model, num_threads=1)

@@ -56,7 +56,7 @@ class FrameSamples:
         self.idx, self.k, self.w = idx, k, w
 
     @classmethod
-    def empty(cls) -> "FrameSamples":
+    def empty(cls) -> FrameSamples:
         return cls(np.zeros(0, np.int32), np.zeros(0, np.uint8), np.zeros(0, np.float32))
 
 

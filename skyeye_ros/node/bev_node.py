@@ -17,7 +17,6 @@ resizes, runs the model and publishes. Every output carries the input image's st
 from __future__ import annotations
 
 import time
-from typing import Optional
 
 from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -87,19 +86,19 @@ class SkyEyeBevNode(LifecycleNode):
         declare_parameters(self)
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self.stats = NodeStats()
-        self.params: Optional[NodeParams] = None
+        self.params: NodeParams | None = None
         self.model = None
-        self._encoder: Optional[GridEncoder] = None
+        self._encoder: GridEncoder | None = None
         self._slot: LatestSlot[Frame] = LatestSlot()
         self._cache = InfoCache(maxlen=10, topic=self.resolve_topic_name(INFO_TOPIC))
         self._rejects = RejectLog(self.get_logger().error, period_s=5.0)
-        self._worker: Optional[Worker] = None
+        self._worker: Worker | None = None
         self._pubs: dict = {}
         self._subs: list = []
         self._diag_timer = None
         self._last_stamp = None
         self._warned: set = set()
-        self._fusion: Optional[NodeFusion] = None
+        self._fusion: NodeFusion | None = None
 
     # ---- parameters ----------------------------------------------------------------
     @property

@@ -12,7 +12,7 @@ from __future__ import annotations
 import threading
 import time
 from collections import Counter, deque
-from typing import Callable, Optional
+from collections.abc import Callable
 
 import numpy as np
 
@@ -98,7 +98,7 @@ class NodeStats:
     def _pct(values: deque, q: float) -> float:
         return float(np.percentile(np.asarray(values), q)) if values else float("nan")
 
-    def snapshot(self, extra: Optional[dict] = None) -> StatsSnapshot:
+    def snapshot(self, extra: dict | None = None) -> StatsSnapshot:
         """Everything for one diagnostics report; also decides its level and message."""
         now = self._clock()
         with self._lock:
@@ -141,7 +141,7 @@ def _fmt(value) -> str:
 
 
 def diagnostic_array(snap: StatsSnapshot, name: str, hardware_id: str, stamp,
-                     extra_statuses: tuple = ()) -> "object":
+                     extra_statuses: tuple = ()) -> object:
     """``diagnostic_msgs/DiagnosticArray`` with one status for ``snap`` stamped ``stamp``, plus one status per
     ``(name, level, message, values)`` of ``extra_statuses`` (the fusion status)."""
     from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue

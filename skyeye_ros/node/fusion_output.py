@@ -13,13 +13,12 @@ from __future__ import annotations
 import threading
 import time
 from collections import Counter, deque
-from typing import Callable, Optional
+from collections.abc import Callable
 
 import numpy as np
 
 from skyeye_core.fusion import LocalMap, load_fusion_config
 from skyeye_core.geometry import make_T, rpy_to_R
-
 from skyeye_ros import convert
 from skyeye_ros.convert import stamp_to_ns
 
@@ -54,12 +53,12 @@ class NodeFusion:
         self.ground_y_m = encoder.camera_height_m
         self._warn = log_warn
         self._lock = threading.Lock()
-        self._reset_reason: Optional[str] = None
+        self._reset_reason: str | None = None
         self._warned: set = set()
-        self.frame_id: Optional[str] = None
+        self.frame_id: str | None = None
         self.counts: Counter = Counter()
         self.last_reset = ""
-        self._last_stamp_ns: Optional[int] = None
+        self._last_stamp_ns: int | None = None
         self._fuse_ms: deque = deque(maxlen=200)
         self._new_problems = 0
 

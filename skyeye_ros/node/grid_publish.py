@@ -23,7 +23,6 @@ import numpy as np
 from skyeye_core.errors import InputError
 from skyeye_core.export.metadata import ModelMetadata
 from skyeye_core.geometry import make_T, rpy_to_R, tensor_to_picture
-
 from skyeye_ros import convert
 
 from .params import NodeParams

@@ -17,7 +17,7 @@ from __future__ import annotations
 import bisect
 import threading
 from dataclasses import dataclass
-from typing import Any, Optional
+from typing import Any
 
 import numpy as np
 
@@ -26,7 +26,7 @@ from skyeye_core.geometry import interpolate_T, is_rigid, make_T, quat_to_R
 __all__ = ["odometry_to_T", "OdomBuffer", "Lookup"]
 
 
-def odometry_to_T(msg: Any) -> Optional[np.ndarray]:
+def odometry_to_T(msg: Any) -> np.ndarray | None:
     """``T_odom_base`` (4, 4) of ``nav_msgs/Odometry.pose.pose``, or None when it is not a valid pose."""
     p, q = msg.pose.pose.position, msg.pose.pose.orientation
     t = np.array([p.x, p.y, p.z], dtype=np.float64)
@@ -44,7 +44,7 @@ class Lookup:
     """Result of :meth:`OdomBuffer.lookup`: ``T`` (4, 4) or None, and why (``ok``, ``no_odometry``, ``before``,
     ``after``, ``gap``)."""
 
-    T: Optional[np.ndarray]
+    T: np.ndarray | None
     reason: str
 
 
@@ -72,11 +72,11 @@ class OdomBuffer:
             self._poses.clear()
 
     @property
-    def newest_ns(self) -> Optional[int]:
+    def newest_ns(self) -> int | None:
         with self._cond:
             return self._stamps[-1] if self._stamps else None
 
-    def add(self, stamp_ns: int, T_odom_base: Optional[np.ndarray]) -> str:
+    def add(self, stamp_ns: int, T_odom_base: np.ndarray | None) -> str:
         """Add one sample (None = an invalid pose); returns its classification (module docstring)."""
         with self._cond:
             self.received += 1

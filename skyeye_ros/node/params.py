@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, fields
-from typing import Any, Optional
+from typing import Any
 
 from skyeye_core.errors import InputError
 
@@ -28,11 +28,11 @@ class ParamSpec:
     name: str
     default: Any
     description: str
-    choices: Optional[tuple[str, ...]] = None
-    min_value: Optional[float] = None
-    max_value: Optional[float] = None
-    length: Optional[int] = None  # fixed array length
-    item_range: Optional[tuple[int, int]] = None  # inclusive range of each array item
+    choices: tuple[str, ...] | None = None
+    min_value: float | None = None
+    max_value: float | None = None
+    length: int | None = None  # fixed array length
+    item_range: tuple[int, int] | None = None  # inclusive range of each array item
     read_only: bool = False
 
 
@@ -127,7 +127,7 @@ class NodeParams:
 assert [f.name for f in fields(NodeParams)] == [s.name for s in PARAM_SPECS], "NodeParams and PARAM_SPECS disagree"
 
 
-def validate_parameter(name: str, value: Any) -> Optional[str]:
+def validate_parameter(name: str, value: Any) -> str | None:
     """Why ``value`` is not valid for parameter ``name`` (a one-line reason), or None if it is."""
     spec = _SPECS.get(name)
     if spec is None:

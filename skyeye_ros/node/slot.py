@@ -9,7 +9,8 @@ waits while the model runs and latency cannot pile up (ros-conventions.md sectio
 from __future__ import annotations
 
 import threading
-from typing import Callable, Generic, Optional, TypeVar
+from collections.abc import Callable
+from typing import Generic, TypeVar
 
 __all__ = ["LatestSlot", "Worker"]
 
@@ -21,7 +22,7 @@ class LatestSlot(Generic[T]):
 
     def __init__(self) -> None:
         self._cond = threading.Condition()
-        self._item: Optional[T] = None
+        self._item: T | None = None
         self._closed = False
 
     def put(self, item: T) -> bool:
@@ -32,7 +33,7 @@ class LatestSlot(Generic[T]):
             self._cond.notify()
         return replaced
 
-    def take(self, timeout_s: float) -> Optional[T]:
+    def take(self, timeout_s: float) -> T | None:
         """The newest item (removing it), waiting up to ``timeout_s``; None on timeout or close."""
         with self._cond:
             if self._item is None and not self._closed:

@@ -16,7 +16,6 @@ from __future__ import annotations
 import threading
 from collections import OrderedDict
 from dataclasses import dataclass
-from typing import Optional
 
 import numpy as np
 
@@ -39,11 +38,11 @@ class CameraIntrinsics:
         error: why this CameraInfo is unusable (then ``K`` is None), else None.
     """
 
-    K: Optional[np.ndarray]
-    image_wh: Optional[tuple[int, int]]
+    K: np.ndarray | None
+    image_wh: tuple[int, int] | None
     stamp_ns: int
     frame_id: str
-    error: Optional[str] = None
+    error: str | None = None
 
 
 def _fmt_stamp(stamp_ns: int) -> str:
@@ -57,8 +56,8 @@ class InfoCache:
         self._maxlen = int(maxlen)
         self._topic = topic
         self._cond = threading.Condition()
-        self._entries: "OrderedDict[int, CameraIntrinsics]" = OrderedDict()
-        self._newest: Optional[CameraIntrinsics] = None
+        self._entries: OrderedDict[int, CameraIntrinsics] = OrderedDict()
+        self._newest: CameraIntrinsics | None = None
 
     def add(self, entry: CameraIntrinsics) -> None:
         """Store an entry (usable or not); the oldest beyond ``maxlen`` are forgotten."""

@@ -12,7 +12,7 @@ from __future__ import annotations
 import queue
 import threading
 import time
-from typing import Callable, Optional
+from collections.abc import Callable
 
 import cv2
 import numpy as np
@@ -82,7 +82,7 @@ def wait_until(pred: Callable[[], bool], timeout_s: float = WAIT_S, poll_s: floa
 class Probe:
     """Camera driver + consumer in one node, under ``namespace``."""
 
-    def __init__(self, harness: "RosHarness", namespace: str, bev_fqn: str, topics: Optional[dict] = None) -> None:
+    def __init__(self, harness: RosHarness, namespace: str, bev_fqn: str, topics: dict | None = None) -> None:
         self.node = Node("probe", namespace=namespace, context=harness.context)
         t = {"image": "image", "camera_info": "camera_info", **(topics or {})}
         self.bev_fqn = bev_fqn
@@ -91,10 +91,10 @@ class Probe:
         self.pub_compressed = self.node.create_publisher(CompressedImage, t["image"] + "/compressed", sensor)
         self.pub_info = self.node.create_publisher(CameraInfo, t["camera_info"], sensor)
         grid_qos = QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
-        self.semantic: "queue.Queue[tuple[float, OccupancyGrid]]" = queue.Queue()
-        self.occupancy: "queue.Queue[tuple[float, OccupancyGrid]]" = queue.Queue()
-        self.color: "queue.Queue[tuple[float, Image]]" = queue.Queue()
-        self.diagnostics: "queue.Queue[tuple[float, object]]" = queue.Queue()
+        self.semantic: queue.Queue[tuple[float, OccupancyGrid]] = queue.Queue()
+        self.occupancy: queue.Queue[tuple[float, OccupancyGrid]] = queue.Queue()
+        self.color: queue.Queue[tuple[float, Image]] = queue.Queue()
+        self.diagnostics: queue.Queue[tuple[float, object]] = queue.Queue()
         self.node.create_subscription(OccupancyGrid, "bev/semantic_grid", self._put(self.semantic), grid_qos)
         self.node.create_subscription(OccupancyGrid, "bev/occupancy_grid", self._put(self.occupancy), grid_qos)
         self.node.create_subscription(Image, "bev/color", self._put(self.color), QoSProfile(depth=50))
@@ -116,7 +116,7 @@ class Probe:
         if info:
             assert wait_until(lambda: self.pub_info.get_subscription_count() >= 1), "no camera_info subscription"
 
-    def send(self, img_msg, info: Optional[CameraInfo] = None) -> None:
+    def send(self, img_msg, info: CameraInfo | None = None) -> None:
         """Publish CameraInfo first (the node waits for it anyway), then the image."""
         if info is not None:
             self.pub_info.publish(info)
@@ -125,7 +125,7 @@ class Probe:
         else:
             self.pub_image.publish(img_msg)
 
-    def request(self, img_msg, info: Optional[CameraInfo] = None, timeout_s: float = WAIT_S,
+    def request(self, img_msg, info: CameraInfo | None = None, timeout_s: float = WAIT_S,
                 resend_s: float = 1.0) -> OccupancyGrid:
         """Send a frame (again every ``resend_s``: inputs are best effort) until its semantic grid arrives."""
         want = stamp_ns(img_msg.header.stamp)
@@ -137,7 +137,7 @@ class Probe:
                 return got
         raise AssertionError(f"no semantic grid with stamp {want} within {timeout_s} s")
 
-    def wait_grid(self, want_ns: int, timeout_s: float, q: Optional[queue.Queue] = None):
+    def wait_grid(self, want_ns: int, timeout_s: float, q: queue.Queue | None = None):
         q = self.semantic if q is None else q
         end = time.monotonic() + timeout_s
         while True:
@@ -167,7 +167,7 @@ class Probe:
                 return last
         raise AssertionError(f"no matching diagnostics within {timeout_s} s; last: {last}")
 
-    def destroy(self, harness: "RosHarness") -> None:
+    def destroy(self, harness: RosHarness) -> None:
         harness.executor.remove_node(self.node)
         self.node.destroy_node()
 

@@ -6,8 +6,8 @@ import json
 
 import numpy as np
 import pytest
-
 from node_models import MARK_CLASS, make_known_model
+
 from skyeye_core.geometry import LITE_GRID
 
 BAG_WH = (352, 96)

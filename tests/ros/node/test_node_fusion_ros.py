@@ -4,7 +4,6 @@ images + odometry in, a fused map in the odom frame whose origin moves with the 
 from __future__ import annotations
 
 import queue
-import time
 
 import numpy as np
 import pytest
@@ -12,10 +11,10 @@ import pytest
 rclpy = pytest.importorskip("rclpy")
 
 from nav_msgs.msg import OccupancyGrid, Odometry  # noqa: E402
-from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy  # noqa: E402
-
 from node_harness import Probe, RosHarness, image_msg, info_msg, stamp, stamp_ns, wait_until  # noqa: E402
 from node_models import MARK_CLASS, MARK_ZX, TEST_GRID, make_known_model  # noqa: E402
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy  # noqa: E402
+
 from skyeye_core.geometry import make_K  # noqa: E402
 
 CAM_HEIGHT_M = 1.5

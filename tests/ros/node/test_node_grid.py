@@ -8,8 +8,8 @@ import pytest
 pytest.importorskip("nav_msgs")
 
 from builtin_interfaces.msg import Time  # noqa: E402
-
 from node_models import TEST_GRID  # noqa: E402
+
 from skyeye_core.errors import InputError  # noqa: E402
 from skyeye_core.export.metadata import ModelMetadata  # noqa: E402
 from skyeye_ros.node.grid_publish import GridEncoder  # noqa: E402

@@ -20,6 +20,7 @@ rclpy = pytest.importorskip("rclpy")
 pytest.importorskip("skyeye_core.export.onnx_export")
 
 from node_harness import Probe, RosHarness, image_msg, info_msg, stamp, stamp_ns  # noqa: E402
+
 from skyeye_core.geometry import LITE_GRID, make_K  # noqa: E402
 
 EXPORT_SOURCES = ("skyeye_core/model", "skyeye_core/export", "skyeye_core/profiles", "skyeye_core/geometry")

@@ -15,10 +15,10 @@ import pytest
 
 rclpy = pytest.importorskip("rclpy")
 
+from node_harness import Probe, RosHarness, image_msg, info_msg, stamp, stamp_ns, wait_until  # noqa: E402
+from node_models import TEST_IMAGE_WH, make_known_model  # noqa: E402
 from rclpy.qos import ReliabilityPolicy  # noqa: E402
 
-from node_models import TEST_IMAGE_WH, make_known_model  # noqa: E402
-from node_harness import Probe, RosHarness, image_msg, info_msg, stamp, stamp_ns, wait_until  # noqa: E402
 from skyeye_core.geometry import make_K  # noqa: E402
 
 W, H = TEST_IMAGE_WH

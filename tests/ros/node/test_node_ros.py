@@ -13,10 +13,6 @@ import pytest
 
 rclpy = pytest.importorskip("rclpy")
 
-from rclpy.lifecycle import TransitionCallbackReturn  # noqa: E402
-from rclpy.parameter import Parameter  # noqa: E402
-
-from node_models import MARK_CLASS, MARK_ZX, TEST_GRID, TEST_IMAGE_WH, UNKNOWN_ZX, make_known_model  # noqa: E402
 from node_harness import (  # noqa: E402
     Probe,
     RosHarness,
@@ -27,6 +23,10 @@ from node_harness import (  # noqa: E402
     stamp_ns,
     wait_until,
 )
+from node_models import MARK_CLASS, MARK_ZX, TEST_GRID, TEST_IMAGE_WH, UNKNOWN_ZX, make_known_model  # noqa: E402
+from rclpy.lifecycle import TransitionCallbackReturn  # noqa: E402
+from rclpy.parameter import Parameter  # noqa: E402
+
 from skyeye_core.classes import BEV_PALETTE  # noqa: E402
 from skyeye_core.errors import InputError  # noqa: E402
 from skyeye_core.geometry import make_K, quat_to_R  # noqa: E402

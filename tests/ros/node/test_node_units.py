@@ -3,6 +3,7 @@ preprocessing, statistics, the parameter file and the launch file (no DDS traffi
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import py_compile
 import threading
@@ -141,7 +142,7 @@ def test_defaults_validate_and_build_frozen_params():
     p = params_from_values(defaults())
     assert p.image_transport == "raw" and p.info_sync == "exact" and p.grid_frame == ""
     assert p.class_costs == (0, 50, 100, 60, 100, 100, 100, 100)
-    with pytest.raises(Exception):
+    with pytest.raises(dataclasses.FrozenInstanceError):
         p.model = "other.onnx"  # frozen
 
 
@@ -211,7 +212,7 @@ def test_resize_rescales_intrinsics_so_a_point_keeps_its_place():
     small, K_small = prepare_input(rgb, K, (640, 360))
     assert small.shape == (360, 640, 3) and small.flags["C_CONTIGUOUS"]
     uv_small, _ = project(K_small, p_cam)
-    assert uv_small[0] == pytest.approx(((uv_big[0] + 0.5) * 0.5 - 0.5))
+    assert uv_small[0] == pytest.approx((uv_big[0] + 0.5) * 0.5 - 0.5)
     us, vs = int(round(uv_small[0, 0])), int(round(uv_small[0, 1]))
     assert small[vs, us].min() == 255  # the square is still where the rescaled K projects it
 
