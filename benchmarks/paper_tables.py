@@ -272,9 +272,13 @@ def main(argv=None) -> int:
         old = json.loads(results_path.read_text())
         results["runs"] = old.get("runs", {})
         results["data"]["pseudolabels"] = old.get("data", {}).get("pseudolabels")
+        results["invocations"] = old.get("invocations", [])
+        results["exports"] = old.get("exports", {})
+    results.setdefault("invocations", []).append({"date": results["date"], "command": results["command"], "wall_s": 0.0})
 
     def save():
-        results["wall_s_total"] = round(time.perf_counter() - t_start, 1)
+        results["invocations"][-1]["wall_s"] = round(time.perf_counter() - t_start, 1)
+        results["wall_s_total"] = round(sum(i["wall_s"] for i in results["invocations"]), 1)
         results["load_average_end"] = list(os.getloadavg())
         atomic_write_json(results_path, results)
         atomic_write_text(results_path.with_suffix(".md"), render(results))

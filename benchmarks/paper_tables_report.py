@@ -20,6 +20,10 @@ def _f(v) -> str:
     return "–" if v is None else f"{v:.2f}"
 
 
+def _r(v, nd: int) -> str:
+    return "–" if v is None else str(round(float(v), nd))
+
+
 def targets(results: dict) -> list[tuple[str, str, str]]:
     """(target, measured, verdict) of the issue's quality targets that the finished runs can answer."""
     out = []
@@ -61,7 +65,7 @@ def runs_table(results: dict) -> str:
         lb, la = r.get("load_before", [None])[0], r.get("load_after_train", [None])[0]
         lines.append(f"| {name} | {r['stage']} | {r.get('labels') or ''} | {r['percent']:g} | {r.get('init') or ''} | "
                      f"{r['steps']} ({r.get('paper_protocol_steps') or '–'}) | {t.get('samples', '–')} | "
-                     f"{r.get('train_wall_s', '–')} | {t.get('samples_per_s', '–')} | {t.get('final_loss', '–')} | "
+                     f"{r.get('train_wall_s', '–')} | {_r(t.get('samples_per_s'), 2)} | {_r(t.get('final_loss'), 4)} | "
                      f"{_f(lb)} / {_f(la)} | {_f(r.get('eval', {}).get('miou')) if r.get('eval') else '–'} |")
     return "\n".join(lines) + "\n"
 
@@ -74,7 +78,8 @@ def render(results: dict) -> str:
         f"Command: `{results['command']}` (commit {results.get('git_commit', '?')}).",
         f"Machine: {results['machine']}. Date: {results['date']}. Load average at start "
         f"{results['load_average_start'][0]:.2f}, at the last update {results.get('load_average_end', [0])[0]:.2f}. "
-        f"Wall time so far: {results.get('wall_s_total', 0) / 60:.1f} min.", "",
+        f"Wall time so far: {results.get('wall_s_total', 0) / 60:.1f} min over {len(results.get('invocations', []))} "
+        "invocation(s) (resumed runs are not repeated).", "",
         f"Data: train {tr['frames']} frames ({tr['labelled']} with FV labels) of town seeds {tr['town_seeds']} "
         f"(frames per scene {tr['scenes']}); evaluation on held-out town seeds {te['town_seeds']} ({te['frames']} "
         f"frames, {te['bev_gt']} with BEV GT), never used for selection or tuning; the val seed is not used. "
