@@ -23,7 +23,7 @@ from torch.utils.flop_counter import FlopCounterMode
 from skyeye_core.model.config import default_intrinsics, load_profile
 from skyeye_core.model.skyeye import SkyEyeNet
 from skyeye_core.train.config import load_train_config
-from skyeye_core.train.runtime import apply_channels_last, autocast, resolve_precision
+from skyeye_core.train.runtime import apply_channels_last, autocast, autocast_dtype, autocast_refine, resolve_precision
 from skyeye_core.train.schedule import make_optimizer
 from skyeye_core.train.steps import StageModel, stage_loss
 
@@ -84,7 +84,10 @@ def bench_stage(stage: str, profile: str, overrides: dict, steps: int, warmup: i
     net.train()
     model = StageModel(net, stage, tcfg.fv_render)
     opt = make_optimizer([p for p in net.parameters() if p.requires_grad], tcfg, tcfg.base_lr(stage))
-    dtype = resolve_precision(tcfg.precision, torch.device("cpu"))
+    precision = resolve_precision(tcfg.precision, torch.device("cpu"))
+    if precision == "bf16_3d":
+        autocast_refine(net, torch.device("cpu"))
+    dtype = autocast_dtype(precision)
     gen = torch.Generator().manual_seed(0)
     b = tcfg.batch_size
     batches = [synthetic_batch(stage, cfg, tcfg, b, image_wh, gen) for _ in range(2)]
@@ -109,7 +112,7 @@ def bench_stage(stage: str, profile: str, overrides: dict, steps: int, warmup: i
     for i in range(steps):
         one(i)
     dt = time.perf_counter() - t
-    return {"stage": stage, "batch_size": b, "image_wh": list(image_wh), "precision": str(dtype or "float32").replace("torch.", ""),
+    return {"stage": stage, "batch_size": b, "image_wh": list(image_wh), "precision": precision,
             "channels_last": tcfg.channels_last, "offsets_per_step": tcfg.implicit_offsets_per_step,
             "fv_loss_stride": tcfg.fv_loss_stride, "fv_render": tcfg.fv_render, "steps": steps,
             "s_per_step": dt / steps, "samples_per_s": steps * b / dt, "gflop_per_sample_fwd_bwd": flops / 1e9,
@@ -135,9 +138,8 @@ def main() -> None:
                "torch_threads": torch.get_num_threads(), "torch": torch.__version__,
                "date_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()), "loadavg_before": load_before,
                "conv_fp32": conv_throughput(None), "runs": []}
-    dt = resolve_precision("auto", torch.device("cpu"))
-    if dt is not None:
-        results["conv_bf16"] = conv_throughput(dt)
+    if resolve_precision("auto", torch.device("cpu")) != "fp32":
+        results["conv_bf16"] = conv_throughput(torch.bfloat16)
     variants = [dict(over)]
     if args.variants:
         variants += [dict(over, precision="fp32", channels_last=False, implicit_offsets_per_step=0, fv_loss_stride=2),
@@ -146,7 +148,7 @@ def main() -> None:
         for stage in args.stages:
             r = bench_stage(stage, args.profile, v, args.steps, args.warmup)
             r["overrides"] = v
-            peak = results.get("conv_bf16" if r["precision"] == "bfloat16" else "conv_fp32")
+            peak = results.get("conv_bf16" if r["precision"] != "fp32" else "conv_fp32")
             r["fraction_of_conv3d_peak"] = r["achieved_gflop_s"] / peak["conv3d"]
             r["fraction_of_conv2d_peak"] = r["achieved_gflop_s"] / peak["conv2d"]
             print(json.dumps(r), flush=True)

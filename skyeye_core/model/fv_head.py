@@ -81,7 +81,9 @@ class FvHead(nn.Module):
 
         Each frustum point of camera i is carried into camera 0 (``T_cam0_cami``) and sampled from
         ``V0``: the same point ``warp_voxels`` + :meth:`forward` reads, without resampling the grid
-        first (one trilinear lookup instead of two; all S cameras in one grid_sample).
+        first (one trilinear lookup instead of two; all S cameras in one grid_sample). The 1x1
+        classifier is applied to the voxels before sampling (exact: it is linear and commutes with
+        the depth mean), so the lookup carries num_classes channels instead of C.
 
         Args:
             V0: ``(B, C, Z, Y, X)`` voxels of frame 0.
@@ -101,10 +103,13 @@ class FvHead(nn.Module):
         if R_cam_grid is not None:
             moved = moved @ R_cam_grid.to(V0.dtype)[:, None]
         grid = grid_metres_to_unit(moved, self.grid).view(b, s * d, hf, wf, 3)
-        sampled = F.grid_sample(V0, grid, mode="bilinear", padding_mode="zeros", align_corners=False)
-        feats = sampled.view(b, -1, s, d, hf, wf).mean(dim=3)  # (B, C, S, Hf, Wf)
-        feats = feats.transpose(1, 2).reshape(b * s, -1, hf, wf)
-        logits = self.classifier(feats)
+        # The classifier is linear and the depth mean commutes with it: classify the voxels first
+        # (C -> num_classes channels, 3x less to sample and back-propagate), add the bias after the mean.
+        w = self.classifier.weight
+        V_cls = F.conv3d(V0, w.view(*w.shape[:2], 1, 1, 1).to(V0.dtype))
+        sampled = F.grid_sample(V_cls, grid.to(V_cls.dtype), mode="bilinear", padding_mode="zeros", align_corners=False)
+        logits = sampled.view(b, -1, s, d, hf, wf).mean(dim=3)  # (B, K, S, Hf, Wf)
+        logits = logits.transpose(1, 2).reshape(b * s, -1, hf, wf) + self.classifier.bias.view(1, -1, 1, 1)
         if out_hw is not None and tuple(out_hw) != tuple(logits.shape[-2:]):
             logits = F.interpolate(logits, size=tuple(out_hw), mode="bilinear", align_corners=False)
         return logits.view(b, s, *logits.shape[1:])

@@ -23,7 +23,7 @@ brightness: 0.2
 contrast: 0.2
 saturation: 0.2
 train_image_wh: null          # the profile's 704 x 192
-precision: auto               # bf16 autocast on AMX / AVX512-BF16 CPUs and CUDA
+precision: auto               # bf16_3d on AMX / AVX512-BF16 CPUs (3-D convs in bf16, 2-D in fp32), bf16 on CUDA
 channels_last: true
 num_threads: 0
 num_workers: 0

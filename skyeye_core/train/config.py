@@ -56,7 +56,9 @@ class TrainConfig:
         flip: horizontal flip with probability 0.5 (image, labels, cx, poses, BEV together).
         brightness, contrast, saturation: colour-jitter amplitudes (factor U(1 - a, 1 + a)).
         train_image_wh: train at this image size (K scaled); None = the profile's ``image_wh``.
-        precision: ``auto`` = bf16 autocast where the CPU has AMX/AVX512-BF16 or on CUDA, else fp32.
+        precision: ``fp32``; ``bf16`` (autocast of the whole forward); ``bf16_3d`` (only the 3-D
+            refinement in bf16: fastest on AMX CPUs, where bf16 depthwise 2-D convs are slow);
+            ``auto`` = bf16 on CUDA, bf16_3d on CPUs with AMX/AVX512-BF16, else fp32.
         channels_last: channels-last memory format for 2-D and 3-D convs.
         num_threads: torch intra-op threads (0 = torch default).
         num_workers: data-loader worker processes (0 = load in the training process).
@@ -92,7 +94,7 @@ class TrainConfig:
     contrast: float = 0.2
     saturation: float = 0.2
     train_image_wh: tuple[int, int] | None = None
-    precision: Literal["auto", "fp32", "bf16"] = "auto"
+    precision: Literal["auto", "fp32", "bf16", "bf16_3d"] = "auto"
     channels_last: bool = True
     num_threads: int = 0
     num_workers: int = 0

@@ -3,8 +3,11 @@
 * Distributed: under ``torchrun`` (``WORLD_SIZE`` > 1 in the environment) the process group is
   initialised from the environment: NCCL on CUDA (one GPU per ``LOCAL_RANK``, BatchNorm converted
   to SyncBatchNorm), gloo on CPU. One plain process needs nothing.
-* Precision ``auto``: bf16 autocast on CUDA and on CPUs with AMX or AVX512-BF16 (oneDNN runs
-  bf16 convs several times faster there; weights, optimizer state and losses stay fp32), else fp32.
+* Precision: ``bf16`` = bf16 autocast of the whole forward; ``bf16_3d`` = only the 3-D voxel
+  refinement (Conv3d) in bf16, the 2-D encoder in fp32 (on CPU oneDNN runs a bf16 NDHWC Conv3d
+  ~8x faster than fp32 with AMX, but bf16 depthwise 2-D convs ~4x *slower* than fp32
+  channels-last); ``auto`` = ``bf16`` on CUDA, ``bf16_3d`` on CPUs with AMX / AVX512-BF16, else
+  ``fp32``. Weights, optimizer state, geometry and losses stay fp32.
 * ``channels_last``: the 2-D convs in NHWC and the 3-D refinement in NDHWC (oneDNN's fast path
   for bf16 Conv3d); inputs of the refinement are converted by a forward pre-hook, the model code
   and the ONNX export are unchanged.
@@ -20,7 +23,8 @@ from pathlib import Path
 import torch
 from torch import nn
 
-__all__ = ["Runtime", "setup_runtime", "cpu_has_bf16", "autocast", "apply_channels_last", "teardown"]
+__all__ = ["Runtime", "setup_runtime", "cpu_has_bf16", "resolve_precision", "autocast_dtype", "autocast_refine", "autocast",
+           "apply_channels_last", "teardown"]
 
 
 @dataclass
@@ -70,15 +74,32 @@ def teardown(rt: Runtime) -> None:
         torch.distributed.destroy_process_group()
 
 
-def resolve_precision(precision: str, device: torch.device) -> torch.dtype | None:
-    """The autocast dtype (None = fp32) of a ``precision`` setting on ``device``."""
-    if precision == "fp32":
-        return None
-    if precision == "bf16":
-        return torch.bfloat16
+def resolve_precision(precision: str, device: torch.device) -> str:
+    """``fp32``, ``bf16`` or ``bf16_3d`` for a ``precision`` setting on ``device``."""
+    if precision != "auto":
+        return precision
     if device.type == "cuda":
-        return torch.bfloat16 if torch.cuda.is_bf16_supported() else None
-    return torch.bfloat16 if cpu_has_bf16() else None
+        return "bf16" if torch.cuda.is_bf16_supported() else "fp32"
+    return "bf16_3d" if cpu_has_bf16() else "fp32"
+
+
+def autocast_dtype(mode: str) -> torch.dtype | None:
+    """The dtype of the autocast around the whole forward (None: none)."""
+    return torch.bfloat16 if mode == "bf16" else None
+
+
+def autocast_refine(net: nn.Module, device: torch.device) -> None:
+    """Run ``net.refine`` (the 3-D convs) under bf16 autocast, returning fp32 (``bf16_3d``).
+
+    Overrides the module's ``forward`` on the instance: the state dict and hooks are unchanged."""
+    refine = net.refine
+    inner = refine.forward
+
+    def forward(*args, **kwargs):
+        with torch.autocast(device.type, dtype=torch.bfloat16):
+            return inner(*args, **kwargs).float()
+
+    refine.forward = forward
 
 
 def autocast(device: torch.device, dtype: torch.dtype | None):

@@ -27,7 +27,15 @@ from ..progress import progress as progress_bar
 from .config import TrainConfig, load_train_config, train_config_to_dict
 from .dataset import TrainSamples, collate
 from .logbook import Logbook
-from .runtime import apply_channels_last, autocast, resolve_precision, setup_runtime, teardown
+from .runtime import (
+    apply_channels_last,
+    autocast,
+    autocast_dtype,
+    autocast_refine,
+    resolve_precision,
+    setup_runtime,
+    teardown,
+)
 from .schedule import StepSampler, lr_at, make_optimizer, total_steps
 from .steps import StageModel, stage_loss
 from .subset import check_percent, draw_subset, load_subset, save_subset
@@ -152,6 +160,10 @@ def _train(extracts, stage, model_cfg, cfg: TrainConfig, run: Path, init, labels
         net = torch.nn.SyncBatchNorm.convert_sync_batchnorm(net)
     if cfg.channels_last:
         apply_channels_last(net)
+    precision = resolve_precision(cfg.precision, rt.device)
+    if precision == "bf16_3d":
+        autocast_refine(net, rt.device)
+    dtype = autocast_dtype(precision)
     net.train()
     model = StageModel(net, stage, cfg.fv_render)
     if rt.distributed:
@@ -166,7 +178,6 @@ def _train(extracts, stage, model_cfg, cfg: TrainConfig, run: Path, init, labels
         rng = state.get("rng") or {}
         if "torch" in rng:
             torch.set_rng_state(rng["torch"])
-    dtype = resolve_precision(cfg.precision, rt.device)
     if rt.main:
         run.mkdir(parents=True, exist_ok=True)
         atomic_write_text(run / "config.yaml", yaml.safe_dump(run_config, sort_keys=False))
@@ -183,7 +194,7 @@ def _train(extracts, stage, model_cfg, cfg: TrainConfig, run: Path, init, labels
                           "gammas": list(cfg.gammas), "total_steps": total, "last_step": step_now},
             "rng": {"torch": torch.get_rng_state()},
             "step": step_now, "epoch": int(epoch), "total_steps": total, "complete": complete,
-            "loss": float(loss_now), "precision": str(dtype).replace("torch.", "") if dtype else "float32",
+            "loss": float(loss_now), "precision": precision,
         }
         path = run / f"step_{step_now:06d}.pt"
         save_checkpoint(path, net, extra)
