@@ -179,6 +179,12 @@ def train_run(a, name: str, r: dict, work: Path) -> dict:
     return train(r["dirs"], **kw)
 
 
+def checkpoint_step(path: Path) -> int:
+    from skyeye_core.model.checkpoint import BEV_KIND, load_state
+
+    return int(load_state(path, (BEV_KIND,)).get("step", 0))
+
+
 def eval_run(a, ckpt: Path, name: str, out: Path) -> dict:
     """Score a run on the test split: through its ONNX export (``--eval-runtime onnx``, what the node runs, and
     measured ~5x faster than torch on this CPU) or the checkpoint itself (``torch``)."""
@@ -304,8 +310,12 @@ def main(argv=None) -> int:
     for name, r in runs.items():
         run_dir = work / name
         eval_json = run_dir / "eval_test.json"
-        done = (run_dir / "last.pt").is_file() and eval_json.is_file() and name in results["runs"]
-        if done:
+        prev = results["runs"].get(name)
+        if prev is not None and prev.get("steps") != r["steps"]:
+            print(f"[{name}] {results_path} holds it with {prev.get('steps')} steps, planned {r['steps']}: use another "
+                  "--work and --results for another budget", file=sys.stderr)
+            return 2
+        if (run_dir / "last.pt").is_file() and eval_json.is_file() and prev is not None:
             print(f"[{name}] done, skipped", flush=True)
             continue
         entry = {k: v for k, v in r.items()} | {"seed": a.seed, "command": cli_line(a, name, r, work),
@@ -313,6 +323,11 @@ def main(argv=None) -> int:
         t = time.perf_counter()
         entry["train"] = train_run(a, name, r, work)
         entry["train_wall_s"] = round(time.perf_counter() - t, 1)
+        reached = checkpoint_step(run_dir / "last.pt")
+        if reached < r["steps"]:  # stopped early (time limit): resume later, never score a partial run
+            print(f"[{name}] stopped at step {reached} of {r['steps']}; run again to resume", file=sys.stderr)
+            save()
+            return 3
         entry["load_after_train"] = list(os.getloadavg())
         if r["stage"] == "explicit":
             entry["eval"] = summary(eval_run(a, run_dir / "last.pt", name, eval_json))
