@@ -39,6 +39,7 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO / "benchmarks"))
 from _common import skyeye  # noqa: E402
+
 RESULTS = REPO / "benchmarks" / "results" / "pseudolabels.json"
 sys.path.insert(0, str(REPO))
 

@@ -10,7 +10,6 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Literal, get_args
 
-
 from ..config import config_from_dict, config_to_dict, read_profile_yaml
 from ..model.config import EncoderConfig
 

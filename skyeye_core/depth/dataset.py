@@ -60,7 +60,7 @@ class DepthSamples:
 
     @classmethod
     def from_extracts(cls, paths, image_wh: tuple[int, int], offsets: tuple[int, ...], progress=None,
-                      labels: bool = False, geometric: str | None = None) -> "DepthSamples":
+                      labels: bool = False, geometric: str | None = None) -> DepthSamples:
         """Collect every frame whose source frames exist in the same scene.
 
         Args:
@@ -81,7 +81,7 @@ class DepthSamples:
             ex = Extract(p)
             slot: dict[int, int] = {}
 
-            def get(i: int) -> int:
+            def get(i: int, ex: Extract = ex, slot: dict[int, int] = slot) -> int:
                 if i not in slot:
                     slot[i] = len(imgs)
                     imgs.append(load_resized_rgb(ex, i, image_wh).transpose(2, 0, 1))

@@ -34,12 +34,12 @@ from ..config import config_from_dict, config_to_dict, replace_config
 from ..data.extract import Extract
 from ..data.files import atomic_write_json, read_label_png, write_label_png
 from ..data.merge import parse_shard, shard_range
+from ..depth.fused import fuse_depth
+from ..depth.geometric import check_extrinsics, geometric_depth
 from ..errors import InputError
 from ..evaluate.confusion import ConfusionMeter, confusion_matrix
 from ..geometry import bev_fov_mask, picture_to_tensor, tensor_to_picture
 from .accumulate import T_cam0_cami, levelled_T_grid_cam
-from ..depth.fused import fuse_depth
-from ..depth.geometric import check_extrinsics, geometric_depth
 from .config import DEPTH_SOURCES, PseudolabelConfig, load_pseudolabel_config
 from .ipm import ipm_depth_map
 from .pipeline import FrameCloudCache, lift_frame, pseudolabel_window

@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 import torch
-
 from depth_scene import K_for, pose, render
+
 from skyeye_core.depth.losses import photometric_error, smoothness_loss, ssim_loss, warp_source
 from skyeye_core.depth.metrics import depth_metrics
 from skyeye_core.depth.network import sigmoid_to_depth

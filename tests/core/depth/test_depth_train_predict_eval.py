@@ -4,8 +4,8 @@ import json
 
 import numpy as np
 import pytest
-
 from depth_scene import write_corridor_extract
+
 from skyeye_core.config import config_to_dict
 from skyeye_core.data import Extract
 from skyeye_core.data.files import write_depth_npy

@@ -33,7 +33,7 @@ def test_road_gets_the_exact_plane_depth(pitch_deg):
     d = geometric_depth(lab, K, T, GeometricDepthConfig(raised_height_m=0.0))
     th = math.radians(pitch_deg)
     for v, u in [(30, 80), (45, 10), (63, 150)]:
-        x, y = (u - 80.0) / 100.0, (v - 24.0) / 100.0
+        y = (v - 24.0) / 100.0  # the ground depth does not depend on the column for a roll-free camera
         # a point d * (x, y, 1) drops d * (y cos th + sin th) below the camera: the ground when that equals CAM_H
         expected = CAM_H / (y * math.cos(th) + math.sin(th))
         assert d[v, u] == pytest.approx(expected, rel=1e-5)
