@@ -60,7 +60,8 @@ class TrainConfig:
             refinement in bf16: fastest on AMX CPUs, where bf16 depthwise 2-D convs are slow);
             ``auto`` = bf16 on CUDA, bf16_3d on CPUs with AMX/AVX512-BF16, else fp32.
         channels_last: channels-last memory format for 2-D and 3-D convs.
-        num_threads: torch intra-op threads (0 = torch default).
+        num_threads: torch intra-op threads per process; 0 = every core when the machine is idle at
+            start (load average < 0.5), else 1 (a busy shared box makes multi-thread steps crawl).
         num_workers: data-loader worker processes (0 = load in the training process).
         device: ``auto`` (CUDA when available), ``cpu`` or ``cuda``.
         seed: seeds init, sampler, augmentation and the ``--percent`` subset.

@@ -24,7 +24,7 @@ import torch
 from torch import nn
 
 __all__ = ["Runtime", "setup_runtime", "cpu_has_bf16", "resolve_precision", "autocast_dtype", "autocast_refine", "autocast",
-           "apply_channels_last", "teardown"]
+           "apply_channels_last", "pick_threads", "teardown"]
 
 
 @dataclass
@@ -66,6 +66,26 @@ def setup_runtime(device: str = "auto") -> Runtime:
     if distributed and not torch.distributed.is_initialized():
         torch.distributed.init_process_group(backend="nccl" if use_cuda else "gloo")
     return Runtime(dev, world, rank, local, distributed)
+
+
+def pick_threads(requested: int) -> int:
+    """Torch threads for ``num_threads``: ``requested`` when > 0; 0 = all cores when the machine is
+    idle at start (1-minute load average below half a core), else 1 per process.
+
+    On a shared CPU box a 2-thread oneDNN step next to other busy processes spins on its barriers
+    and runs 10-30x slower than one thread (measured: 16 s vs 0.6 s per lite step), so ``0`` only
+    takes every core when nobody else is using them.
+    """
+    if requested > 0:
+        return int(requested)
+    cores = os.cpu_count() or 1
+    world = int(os.environ.get("LOCAL_WORLD_SIZE", os.environ.get("WORLD_SIZE", "1")))
+    per_proc = max(1, cores // max(1, world))
+    try:
+        load = os.getloadavg()[0]
+    except OSError:
+        load = 0.0
+    return per_proc if load < 0.5 else 1
 
 
 def teardown(rt: Runtime) -> None:

@@ -32,6 +32,7 @@ from .runtime import (
     autocast,
     autocast_dtype,
     autocast_refine,
+    pick_threads,
     resolve_precision,
     setup_runtime,
     teardown,
@@ -116,14 +117,14 @@ def _train(extracts, stage, model_cfg, cfg: TrainConfig, run: Path, init, labels
             raise InputError(f"{last}: a {state.get('stage')!r} run, not --stage {stage}")
     elif last.is_file():
         raise InputError(f"{run}: already holds a run (last.pt); pass --resume to continue it or choose another --out")
-    if cfg.num_threads:
-        torch.set_num_threads(cfg.num_threads)
+    if rt.device.type == "cpu":
+        torch.set_num_threads(pick_threads(cfg.num_threads))
     image_wh = tuple(cfg.train_image_wh or model_cfg.image_wh)
     run_config = {
         "stage": stage, "labels": labels if stage == "explicit" else None, "percent": percent,
         "extracts": [str(Path(e)) for e in extracts], "init": str(init) if init else None,
         "profile": config_to_dict(model_cfg), "train": train_config_to_dict(cfg), "world_size": rt.world,
-        "image_wh": list(image_wh),
+        "image_wh": list(image_wh), "torch_threads": torch.get_num_threads(),
     }
     if state is not None:
         old = state.get("config", {})
