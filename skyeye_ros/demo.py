@@ -163,7 +163,8 @@ def _pipeline(bag: Path, work: Path, steps: int) -> list[tuple[str, list[str] | 
         else (None, f"skipped: no {DEPTH_MODEL.relative_to(REPO_ROOT)} (pseudolabels use geometric depth)")
     train = ["--steps", str(steps), "--batch-size", "2", "--no-progress"]
     return [
-        ("extract", ["extract", str(bag), "--out", ex, "--every", str(DEMO_TRAIN_EVERY), "--no-progress"], ""),
+        ("extract", ["extract", str(bag), "--out", ex, "--every", str(DEMO_TRAIN_EVERY), "--grid", "lite",
+                     "--no-progress"], ""),
         ("depth", *depth),
         ("pseudolabels", ["pseudolabel", ex, "--depth", "geometric", "--quiet"], ""),
         ("stage 1 (implicit)", ["train", ex, "--stage", "implicit", "--out", str(work / "stage1"), *train], ""),
