@@ -181,3 +181,17 @@ def test_no_odometry_at_all_keeps_single_frame_outputs_and_warns(setup):
     d = probe.latest_diagnostics(lambda d: d.get("fusion_skipped_no_odometry", "0") != "0")
     assert d["_level"] == b"\x01" and "no odometry" in d["_message"] and d["fused_frames"] == "0"
     assert probe.fused.empty()
+
+
+def test_a_bad_fusion_config_refuses_to_configure(ros, model, tmp_path):
+    from rclpy.lifecycle import TransitionCallbackReturn
+
+    bad = tmp_path / "bad_fusion.yaml"
+    bad.write_text("size_m: 10.0\ndecay: 0.5\n")
+    node = ros.bev_node(ros.namespace("badcfg"), {"model": model[0], "fuse": True, "fusion_config": str(bad)},
+                        start=False)
+    try:
+        assert node.trigger_configure() == TransitionCallbackReturn.FAILURE
+        assert node._fusion is None and node.model is None
+    finally:
+        ros.remove(node)
