@@ -77,6 +77,7 @@ def parse_args(argv=None):
     p.add_argument("--est-implicit-sps", type=float, default=0.8, help="dry-run estimate: implicit samples/s")
     p.add_argument("--est-eval-fps", type=float, default=5.0, help="dry-run estimate: evaluated frames/s (ONNX)")
     p.add_argument("--est-export-s", type=float, default=45.0, help="dry-run estimate: seconds per ONNX export")
+    p.add_argument("--est-plabel-s", type=float, default=0.35, help="dry-run estimate: pseudolabel s per window")
     p.add_argument("--dry-run", action="store_true", help="print the plan and estimated wall time only")
     a = p.parse_args(argv)
     a.tables = sorted({int(t) for t in a.tables.split(",") if t.strip()})
@@ -255,8 +256,10 @@ def main(argv=None) -> int:
             extra = "" if r["paper_protocol_steps"] is None else f" (paper protocol {r['paper_protocol_steps']})"
             print(f"  {name:22s} steps {r['steps']:6d}{extra}\n    {cli_line(a, name, r, work)}")
         est = estimate_s(a, runs, batch, test["frames"])
-        print(f"estimated wall time (training + evaluation, at {a.est_explicit_sps} / {a.est_implicit_sps} samples/s "
-              f"explicit / implicit, excluding pseudolabels): {est / 3600:.2f} h")
+        est_pl = sum(per_scene) * a.est_plabel_s / max(1, a.workers)
+        print(f"estimated wall time: training + export + evaluation {est / 3600:.2f} h (at {a.est_explicit_sps} / "
+              f"{a.est_implicit_sps} samples/s explicit / implicit, {a.est_eval_fps} frames/s, {a.est_export_s:.0f} s per "
+              f"export) + pseudolabels {est_pl / 60:.0f} min = {(est + est_pl) / 3600:.2f} h")
         return 0
 
     import torch
