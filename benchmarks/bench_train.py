@@ -4,8 +4,10 @@ or ``--extract DIR`` to include loading and augmentation from a real extract.
 
     flock /tmp/skyeye_heavy.lock .venv/bin/python benchmarks/bench_train.py --json benchmarks/results/train.json
 
-Each configuration runs ``--warmup`` + ``--steps`` optimiser steps; the JSON records load average
-before and after, torch threads, precision and the per-stage numbers.
+Each configuration runs ``--warmup`` + ``--steps`` optimiser steps (median reported). The box is
+shared, so besides wall time the process CPU time per sample is recorded: at 1 thread it is what
+one idle core needs, and ``2 / cpu_s_per_sample`` bounds the rate of 2 idle cores. The JSON
+records load average before and after, torch threads, precision and the per-stage numbers.
 """
 
 from __future__ import annotations
@@ -17,6 +19,7 @@ import platform
 import time
 from pathlib import Path
 
+import numpy as np
 import torch
 from torch.utils.flop_counter import FlopCounterMode
 
@@ -29,7 +32,8 @@ from skyeye_core.train.steps import StageModel, stage_loss
 
 
 def conv_throughput(dtype: torch.dtype | None, n: int = 4) -> dict:
-    """GFLOP/s of a 3x3 Conv2d (64 ch, 96x176) and a 3x3x3 Conv3d (32 ch, lite voxels), fwd, batch 2."""
+    """GFLOP per CPU-second of a 3x3 Conv2d (64 ch, 96x176) and a 3x3x3 Conv3d (32 ch, lite voxels),
+    forward, batch 2, channels-last (process CPU time, so a busy shared box does not distort it)."""
     out = {}
     dt = dtype or torch.float32
     specs = {
@@ -44,10 +48,10 @@ def conv_throughput(dtype: torch.dtype | None, n: int = 4) -> dict:
         with torch.no_grad(), autocast(torch.device("cpu"), dtype):
             for _ in range(2):
                 conv(x)
-            t = time.perf_counter()
+            t = time.process_time()
             for _ in range(n):
                 conv(x)
-            out[name] = flops / ((time.perf_counter() - t) / n) / 1e9
+            out[name] = flops / ((time.process_time() - t) / n) / 1e9
     out["dtype"] = str(dt).replace("torch.", "")
     return out
 
@@ -101,22 +105,35 @@ def bench_stage(stage: str, profile: str, overrides: dict, steps: int, warmup: i
         opt.zero_grad(set_to_none=True)
         loss.backward()
         opt.step()
-        return float(loss)
+        return float(loss.detach())
 
-    with FlopCounterMode(display=False) as fc:
-        one(0)
-    flops = fc.get_total_flops() / b
+    # forward FLOPs (FlopCounterMode over-counts the backward of grouped/depthwise convs, so the
+    # step is reported as 3 x forward, the usual fwd + 2 x bwd estimate)
+    with torch.no_grad(), FlopCounterMode(display=False) as fc:
+        b0 = batches[0]
+        if stage == "explicit":
+            model(b0["image"], b0["K"])
+        else:
+            model(b0["image"], b0["K"], b0["T_cami_cam0"], tuple(b0["fv"].shape[-2:]))
+    fwd = fc.get_total_flops() / b
     for i in range(warmup):
         one(i)
-    t = time.perf_counter()
+    walls, cpus = [], []
     for i in range(steps):
+        t, c = time.perf_counter(), time.process_time()
         one(i)
-    dt = time.perf_counter() - t
+        walls.append(time.perf_counter() - t)
+        cpus.append(time.process_time() - c)
+    wall = float(np.median(walls))
+    cpu = float(np.median(cpus))
     return {"stage": stage, "batch_size": b, "image_wh": list(image_wh), "precision": precision,
-            "channels_last": tcfg.channels_last, "offsets_per_step": tcfg.implicit_offsets_per_step,
-            "fv_loss_stride": tcfg.fv_loss_stride, "fv_render": tcfg.fv_render, "steps": steps,
-            "s_per_step": dt / steps, "samples_per_s": steps * b / dt, "gflop_per_sample_fwd_bwd": flops / 1e9,
-            "achieved_gflop_s": flops * steps * b / dt / 1e9}
+            "threads": torch.get_num_threads(), "channels_last": tcfg.channels_last,
+            "offsets_per_step": tcfg.implicit_offsets_per_step, "fv_loss_stride": tcfg.fv_loss_stride,
+            "fv_render": tcfg.fv_render, "steps": steps, "wall_s_per_step_median": wall,
+            "samples_per_s_wall": b / wall, "cpu_s_per_sample": cpu / b,
+            "samples_per_s_2core_bound": 2.0 * b / cpu,
+            "gflop_per_sample_fwd": fwd / 1e9, "gflop_per_sample_step_est": 3 * fwd / 1e9,
+            "achieved_gflop_per_cpu_s": 3 * fwd * b / cpu / 1e9}
 
 
 def main() -> None:
@@ -132,7 +149,7 @@ def main() -> None:
     import yaml
 
     over = {k: yaml.safe_load(v) for k, v in (s.split("=", 1) for s in args.set)}
-    torch.set_num_threads(int(over.pop("num_threads", 0)) or torch.get_num_threads())
+    torch.set_num_threads(int(over.pop("num_threads", 1)) or torch.get_num_threads())
     load_before = os.getloadavg()
     results = {"machine": platform.processor() or platform.machine(), "cpus": os.cpu_count(),
                "torch_threads": torch.get_num_threads(), "torch": torch.__version__,
@@ -141,16 +158,17 @@ def main() -> None:
     if resolve_precision("auto", torch.device("cpu")) != "fp32":
         results["conv_bf16"] = conv_throughput(torch.bfloat16)
     variants = [dict(over)]
-    if args.variants:
-        variants += [dict(over, precision="fp32", channels_last=False, implicit_offsets_per_step=0, fv_loss_stride=2),
-                     dict(over, precision="fp32"), dict(over, implicit_offsets_per_step=0)]
+    if args.variants:  # the issue's baseline (fp32, NCHW, 6 offsets, FV at half size, two-step warp) and ablations
+        variants += [dict(over, precision="fp32", channels_last=False, implicit_offsets_per_step=0, fv_loss_stride=2,
+                          fv_render="warp", batch_size=2),
+                     dict(over, precision="fp32"), dict(over, precision="bf16"), dict(over, implicit_offsets_per_step=0)]
     for v in variants:
         for stage in args.stages:
             r = bench_stage(stage, args.profile, v, args.steps, args.warmup)
             r["overrides"] = v
-            peak = results.get("conv_bf16" if r["precision"] != "fp32" else "conv_fp32")
-            r["fraction_of_conv3d_peak"] = r["achieved_gflop_s"] / peak["conv3d"]
-            r["fraction_of_conv2d_peak"] = r["achieved_gflop_s"] / peak["conv2d"]
+            r["fraction_of_fp32_conv2d_per_core"] = r["achieved_gflop_per_cpu_s"] / results["conv_fp32"]["conv2d"]
+            if "conv_bf16" in results:
+                r["fraction_of_bf16_conv3d_per_core"] = r["achieved_gflop_per_cpu_s"] / results["conv_bf16"]["conv3d"]
             print(json.dumps(r), flush=True)
             results["runs"].append(r)
     results["loadavg_after"] = os.getloadavg()

@@ -215,8 +215,12 @@ class VoxelLifting(nn.Module):
         # Broadcast matmuls, no reshapes of the (dynamic) feature size: they export to ONNX MatMul
         # (Einsum is slow in ONNX Runtime) without shape guards.
         w_u_t = w_u.transpose(-1, -2)  # (B, Z, Wf, X)
-        cols = feat.unsqueeze(2) @ w_u_t.unsqueeze(1)  # (B, C, Z, Hf, X)
-        f = w_v.unsqueeze(1) @ cols  # (B, C, Z, Y, X)
+        if self.training:  # training: one large GEMM instead of B*C*Z small ones (same numbers; not exported)
+            cols = torch.bmm(feat.reshape(b, c * hf, wf), w_u_t.permute(0, 2, 1, 3).reshape(b, wf, nz * nx))
+            f = torch.einsum("bzyh,bchzx->bczyx", w_v, cols.view(b, c, hf, nz, nx))
+        else:
+            cols = feat.unsqueeze(2) @ w_u_t.unsqueeze(1)  # (B, C, Z, Hf, X)
+            f = w_v.unsqueeze(1) @ cols  # (B, C, Z, Y, X)
         per_slice = F.conv2d(depth_probs, self.slice_weights.to(dt)[:, :, None, None])  # (B, Z, Hf, Wf)
         prob = w_v @ per_slice @ w_u_t  # (B, Z, Y, X)
         return f * prob.unsqueeze(1)

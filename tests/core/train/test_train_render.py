@@ -27,3 +27,23 @@ def test_direct_rendering_matches_warp_then_render():
     torch.testing.assert_close(direct[:, 0], two_step[:, 0], atol=1e-5, rtol=1e-5)  # identity: exact
     err = (direct - two_step).abs().mean() / two_step.abs().mean()
     assert err < 0.1  # the second interpolation of warp_voxels smooths a little
+
+
+def test_training_lifting_path_gives_the_exported_path_numbers_and_gradients():
+    from skyeye_core.model.lifting import VoxelLifting
+
+    torch.manual_seed(1)
+    lift = VoxelLifting(TINY_GRID, 10, sampler="separable")
+    feat = torch.randn(2, 4, 8, 24, requires_grad=True)
+    probs = torch.softmax(torch.randn(2, 10, 8, 24), 1).requires_grad_()
+    K = torch.tensor(make_K(10.0, 10.0, 11.5, 3.5), dtype=torch.float32).expand(2, 3, 3)
+    outs = []
+    for training in (False, True):
+        lift.train(training)
+        out = lift(feat, probs, K)
+        out.backward(torch.linspace(-1, 1, out.numel()).view_as(out))
+        outs.append((out.detach(), feat.grad.clone(), probs.grad.clone()))
+        feat.grad, probs.grad = None, None
+    for a, b in zip(*outs):
+        torch.testing.assert_close(a, b, atol=1e-5, rtol=1e-5)
+    assert outs[0][0].abs().sum() > 0
