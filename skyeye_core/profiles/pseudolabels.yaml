@@ -66,7 +66,7 @@ max_cluster_points: 10000 # per class; above it the DBSCAN voxel grows 1.5x unti
 dynamic:
   person:      {eps_m: 0.3, min_samples: 5,  min_cluster_points: 8,  length_m: [0.4, 1.0], width_m: [0.4, 1.0]}
   two_wheeler: {eps_m: 0.3, min_samples: 5,  min_cluster_points: 20, length_m: [1.5, 2.2], width_m: [0.5, 1.0]}
-  car:         {eps_m: 0.8, min_samples: 10, min_cluster_points: 20, length_m: [3.5, 5.5], width_m: [1.5, 2.2]}  # 0.8 (was 0.5): val car 45 -> 50 with geometric depth
+  car:         {eps_m: 0.5, min_samples: 10, min_cluster_points: 20, length_m: [3.5, 5.5], width_m: [1.5, 2.2]}
   truck:       {eps_m: 0.5, min_samples: 10, min_cluster_points: 20, length_m: [5.0, 12.0], width_m: [2.0, 3.0]}
 ransac_iterations: 200
 ransac_min_points: 5

@@ -81,7 +81,7 @@ class DynamicConfig:
 
     person: DynamicClassConfig = DynamicClassConfig(0.3, 5, 8, (0.4, 1.0), (0.4, 1.0))
     two_wheeler: DynamicClassConfig = DynamicClassConfig(0.3, 5, 20, (1.5, 2.2), (0.5, 1.0))
-    car: DynamicClassConfig = DynamicClassConfig(0.8, 10, 20, (3.5, 5.5), (1.5, 2.2))  # eps 0.8: tuned on val
+    car: DynamicClassConfig = DynamicClassConfig(0.5, 10, 20, (3.5, 5.5), (1.5, 2.2))
     truck: DynamicClassConfig = DynamicClassConfig(0.5, 10, 20, (5.0, 12.0), (2.0, 3.0))
 
     def for_bev_id(self, bev_id: int) -> DynamicClassConfig:
