@@ -4,7 +4,6 @@
 import json
 import shutil
 
-import numpy as np
 import pytest
 import torch
 import yaml
@@ -45,14 +44,14 @@ def test_both_stages_lower_the_loss_and_the_result_exports(tiny_extract, tiny_pr
     net1, _ = load_checkpoint(tmp_path / "s1" / "last.pt")
     net2, _ = load_checkpoint(tmp_path / "s2" / "last.pt")
     assert not torch.equal(net1.bev_head.classifier.weight, net2.bev_head.classifier.weight)
-    from skyeye_core.export.onnx_export import export
-    from skyeye_core.export.runtime import OnnxBevModel
+    # what `skyeye export RUN/last.pt` runs: load_checkpoint + the export graph (the ONNX conversion
+    # itself is tests/core/export's; a 30-60 s dynamo export is too slow for this file)
+    from skyeye_core.export.onnx_export import BevExportGraph
 
-    # the tiny 192x64 profile is below the dynamic graph's 65 px minimum: export at 192x96
-    onnx_path = export(tmp_path / "s2" / "last.pt", tmp_path / "m.onnx", image_wh=(192, 96))
-    res = OnnxBevModel(onnx_path).run(np.zeros((96, 192, 3), np.uint8),
-                                      np.array([[100.0, 0, 95.5], [0, 100.0, 47.5], [0, 0, 1]]))
-    assert res.classes.shape == net2.grid.bev_shape_zx
+    with torch.no_grad():
+        cls, conf = BevExportGraph(net2.eval())(torch.zeros(1, 96, 192, 3, dtype=torch.uint8),
+                                                torch.tensor([[[100.0, 0, 95.5], [0, 100.0, 47.5], [0, 0, 1]]]))
+    assert cls.shape == (1, *net2.grid.bev_shape_zx) and cls.dtype == torch.uint8 and torch.isfinite(conf).all()
 
 
 def test_resume_after_an_interruption_reproduces_the_uninterrupted_weights(tiny_extract, tiny_profile, tmp_path):
