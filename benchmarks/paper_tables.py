@@ -5,7 +5,8 @@ architecture and budget); SkyEye (``--stage implicit`` on the FV labels, then ``
 ``--init`` from stage 1): no BEV ground truth anywhere in its making.
 Table 2: mIoU at 0.1 / 1 / 10 / 50 / 100 % of the labels for SkyEye, SkyEye* (no implicit pretraining) and the
 supervised model on the same fractions. A run at p % lasts ``epochs(p) * ceil(frames(p) / batch)`` steps with the
-paper's epochs 300 / 100 / 50 / 30 / 20, capped at ``--budget`` (the 100 % run's length), at least ``--min-steps``.
+paper's epochs 300 / 100 / 50 / 30 / 20, capped at ``--table2-cap`` (default ``--budget``, the 100 % runs' length),
+at least ``--min-steps``.
 
 Data (``/work/data``, made by the lead): train on ``ex/train`` (town seeds 11-14), evaluate on ``ex/test`` (seeds 21,
 22: held out, never used to select or tune anything); ``ex/val`` (seed 15) is the only tuning split and is not used
@@ -55,6 +56,9 @@ def parse_args(argv=None):
     p.add_argument("--budget", type=int, default=300, help="optimizer steps of a 100%% explicit run (cap of every run)")
     p.add_argument("--implicit-steps", type=int, default=None, help="stage-1 steps (default --budget)")
     p.add_argument("--min-steps", type=int, default=20, help="floor of a Table 2 run's steps")
+    p.add_argument("--table2-cap", type=int, default=None,
+                   help="cap of the Table 2 runs below 100 %% (default --budget; their paper-protocol length is shorter "
+                        "than the 100 %% run's anyway)")
     p.add_argument("--batch-size", type=int, default=None, help="override the profile's batch size")
     p.add_argument("--percents", default=",".join(f"{v:g}" for v in PERCENTS), help="Table 2 fractions")
     p.add_argument("--seed", type=int, default=0, help="seed of every run (subset sampling, init, order)")
@@ -73,10 +77,11 @@ def parse_args(argv=None):
     p.add_argument("--models-dir", default=str(REPO / "models"), help="where the Table 1 ONNX models go")
     p.add_argument("--no-export", action="store_true")
     p.add_argument("--results", default=str(RESULTS), help="JSON path (the .md is written beside it)")
-    p.add_argument("--est-explicit-sps", type=float, default=2.9, help="dry-run estimate: explicit samples/s")
-    p.add_argument("--est-implicit-sps", type=float, default=0.8, help="dry-run estimate: implicit samples/s")
-    p.add_argument("--est-eval-fps", type=float, default=5.0, help="dry-run estimate: evaluated frames/s (ONNX)")
-    p.add_argument("--est-export-s", type=float, default=45.0, help="dry-run estimate: seconds per ONNX export")
+    # dry-run estimates: measured on the 2-core box at load average 4-6 (2026-12-16); an idle box is faster
+    p.add_argument("--est-explicit-sps", type=float, default=0.36, help="dry-run estimate: explicit samples/s")
+    p.add_argument("--est-implicit-sps", type=float, default=0.23, help="dry-run estimate: implicit samples/s")
+    p.add_argument("--est-eval-fps", type=float, default=4.5, help="dry-run estimate: evaluated frames/s (ONNX)")
+    p.add_argument("--est-export-s", type=float, default=46.0, help="dry-run estimate: seconds per ONNX export")
     p.add_argument("--est-plabel-s", type=float, default=0.35, help="dry-run estimate: pseudolabel s per window")
     p.add_argument("--dry-run", action="store_true", help="print the plan and estimated wall time only")
     a = p.parse_args(argv)
@@ -89,6 +94,7 @@ def parse_args(argv=None):
     if a.plabel_depth != "geometric" and not a.depth_checkpoint:
         p.error(f"--plabel-depth {a.plabel_depth} needs --depth-checkpoint (a depth net trained without GT)")
     a.implicit_steps = a.implicit_steps or a.budget
+    a.table2_cap = a.table2_cap or a.budget
     return a
 
 
@@ -101,7 +107,7 @@ def subset_frames(per_scene: list[int], percent: float) -> int:
 def run_steps(a, percent: float, per_scene: list[int], batch: int) -> tuple[int, int]:
     """(steps, steps of the paper's protocol) of an explicit run at ``percent``."""
     paper = PAPER_EPOCHS.get(percent, 20) * math.ceil(subset_frames(per_scene, percent) / batch)
-    return max(a.min_steps, min(a.budget, paper)) if percent < 100 else a.budget, paper
+    return max(a.min_steps, min(a.table2_cap, paper)) if percent < 100 else a.budget, paper
 
 
 def plan_runs(a, batch: int, per_scene: list[int], nogt_views: list[str]) -> dict[str, dict]:

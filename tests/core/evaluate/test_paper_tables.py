@@ -24,6 +24,8 @@ def test_subset_and_steps_follow_the_paper_protocol_capped_at_the_budget(pt):
     assert pt.run_steps(a, 0.1, per_scene, 2) == (600, 600)  # 300 epochs x 2 batches
     assert pt.run_steps(a, 10.0, per_scene, 2) == (1000, 3000)  # 50 epochs x 60 batches, capped
     assert pt.run_steps(a, 100.0, per_scene, 2) == (1000, 12000)
+    capped = pt.parse_args(["--budget", "1000", "--table2-cap", "400"])
+    assert pt.run_steps(capped, 0.1, per_scene, 2) == (400, 600) and pt.run_steps(capped, 100.0, per_scene, 2)[0] == 1000
     small = pt.parse_args(["--budget", "1000", "--min-steps", "50"])
     assert pt.run_steps(small, 0.1, [10], 2) == (300, 300)
 
