@@ -36,6 +36,7 @@ setup(
     extras_require={
         "ros": ["ros-jazzy-rclpy", "ros-rclpy==7.1.6", "ros-jazzy-common-interfaces", "ros-jazzy-rmw-fastrtps-cpp"],
         "test": ["pytest", "ruff"],
+        "tensorboard": ["tensorboard"],  # skyeye train writes RUN/tb/ event files when installed
     },
     zip_safe=True,
     entry_points={
