@@ -4,6 +4,7 @@
 import json
 import shutil
 
+import numpy as np
 import pytest
 import torch
 import yaml
@@ -122,3 +123,44 @@ def test_cli_trains_the_supervised_reference_and_reports_bad_input(tiny_extract,
                str(tmp_path / "x"), "--percent", "150"])
     err = capsys.readouterr().err.strip().splitlines()
     assert rc == 1 and len(err) == 1 and "--percent 150" in err[0]
+
+
+def test_ctrl_c_keeps_the_last_complete_step_and_resume_finishes(tiny_extract, tiny_profile, tmp_path, monkeypatch):
+    import skyeye_core.train.trainer as trainer
+
+    real = trainer.stage_loss
+    calls = {"n": 0}
+
+    def interrupted(*args, **kwargs):
+        calls["n"] += 1
+        if calls["n"] == 3:
+            raise KeyboardInterrupt
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(trainer, "stage_loss", interrupted)
+    over = dict(TINY_TRAIN, steps=4, checkpoint_every=100)
+    with pytest.raises(KeyboardInterrupt):
+        train([tiny_extract], stage="explicit", profile=str(tiny_profile), out=tmp_path / "r", overrides=over,
+              progress=False)
+    assert read_checkpoint(tmp_path / "r" / "last.pt")[2]["step"] == 2
+    assert not [p for p in (tmp_path / "r").iterdir() if p.name.startswith(".")]  # no temporary files left
+    monkeypatch.setattr(trainer, "stage_loss", real)
+    done = train([tiny_extract], stage="explicit", profile=str(tiny_profile), out=tmp_path / "r", overrides=over,
+                 resume=True, progress=False)
+    assert done["steps"] == 2 and done["complete"]
+
+
+def test_an_extract_of_another_image_size_is_resized_with_its_intrinsics(tiny_extract):
+    from skyeye_core.data.extract import Extract
+    from skyeye_core.geometry import resize_intrinsics
+    from skyeye_core.train.config import TrainConfig
+    from skyeye_core.train.dataset import TrainSamples
+    from tests.core.train.train_fixtures import TINY_GRID
+
+    ds = TrainSamples([tiny_extract], "explicit", "gt", (384, 128), TINY_GRID, TrainConfig(flip=False))
+    s = ds.load(0)
+    ex = Extract(tiny_extract)
+    assert s["image"].shape == (128, 384, 3) and s["bev"].shape == TINY_GRID.bev_shape_zx
+    np.testing.assert_allclose(s["K"], resize_intrinsics(ex.K, ex.image_wh, (384, 128)))
+    item = ds[(0, 0)]
+    assert item["image"].shape == (3, 128, 384) and item["bev"].dtype == torch.int64
