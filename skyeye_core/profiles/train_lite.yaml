@@ -25,7 +25,7 @@ saturation: 0.2
 train_image_wh: null          # the profile's 704 x 192
 precision: auto               # bf16_3d on AMX / AVX512-BF16 CPUs (3-D convs in bf16, 2-D in fp32), bf16 on CUDA
 channels_last: true
-num_threads: 0
+num_threads: 1                # per process; use both cores with torchrun --nproc_per_node 2 (robust on a busy box)
 num_workers: 0
 device: auto
 seed: 0
