@@ -126,7 +126,9 @@ def models_readme(results: dict) -> str:
              "Made by `benchmarks/paper_tables.py` (details, per-class tables and every command: "
              "benchmarks/results/paper_tables.md).", ""]
     for f, e in ex.items():
-        r = results["runs"][e["run"]]
+        r = results["runs"].get(e["run"])
+        if r is None:
+            continue
         miou = r.get("eval", {}).get("miou")
         lines += [f"## {f}", "",
                   f"- training: `{r['command']}`" + (f" after `{results['runs']['implicit']['command']}`"
