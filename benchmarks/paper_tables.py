@@ -70,17 +70,19 @@ def parse_args(argv=None):
                    help="depth of the pseudolabels (never GT); pred/fused need --depth-checkpoint")
     p.add_argument("--depth-checkpoint", default=None, help="no-GT depth network for --plabel-depth pred/fused")
     p.add_argument("--workers", type=int, default=2, help="pseudolabel worker processes")
-    p.add_argument("--threads", type=int, default=2, help="torch threads")
+    p.add_argument("--threads", type=int, default=1,
+                   help="torch / onnxruntime threads (1: on the shared box 2 threads measured ~3x slower, "
+                        "benchmarks/results/train.md)")
     p.add_argument("--eval-every", type=int, default=1, help="evaluate every n-th test frame")
     p.add_argument("--eval-runtime", default="onnx", choices=["onnx", "torch"],
                    help="score each run through its ONNX export (default) or the torch checkpoint")
     p.add_argument("--models-dir", default=str(REPO / "models"), help="where the Table 1 ONNX models go")
     p.add_argument("--no-export", action="store_true")
     p.add_argument("--results", default=str(RESULTS), help="JSON path (the .md is written beside it)")
-    # dry-run estimates: measured on the 2-core box at load average 4-6 (2026-12-16); an idle box is faster
-    p.add_argument("--est-explicit-sps", type=float, default=0.36, help="dry-run estimate: explicit samples/s")
-    p.add_argument("--est-implicit-sps", type=float, default=0.23, help="dry-run estimate: implicit samples/s")
-    p.add_argument("--est-eval-fps", type=float, default=4.5, help="dry-run estimate: evaluated frames/s (ONNX)")
+    # dry-run estimates: measured on the 2-core box at load average ~5, 1 thread (2026-12-16; train.md)
+    p.add_argument("--est-explicit-sps", type=float, default=1.38, help="dry-run estimate: explicit samples/s")
+    p.add_argument("--est-implicit-sps", type=float, default=1.18, help="dry-run estimate: implicit samples/s")
+    p.add_argument("--est-eval-fps", type=float, default=3.5, help="dry-run estimate: evaluated frames/s (ONNX)")
     p.add_argument("--est-export-s", type=float, default=46.0, help="dry-run estimate: seconds per ONNX export")
     p.add_argument("--est-plabel-s", type=float, default=0.35, help="dry-run estimate: pseudolabel s per window")
     p.add_argument("--dry-run", action="store_true", help="print the plan and estimated wall time only")
