@@ -55,8 +55,10 @@ def test_both_stages_lower_the_loss_and_the_result_exports(tiny_extract, tiny_pr
     assert cls.shape == (1, *net2.grid.bev_shape_zx) and cls.dtype == torch.uint8 and torch.isfinite(conf).all()
 
 
-def test_resume_after_an_interruption_reproduces_the_uninterrupted_weights(tiny_extract, tiny_profile, tmp_path):
-    over = dict(TINY_TRAIN, steps=4, implicit_offsets_per_step=3)
+@pytest.mark.parametrize("precision", ["fp32", "bf16_3d"])
+def test_resume_after_an_interruption_reproduces_the_uninterrupted_weights(tiny_extract, tiny_profile, tmp_path,
+                                                                           precision):
+    over = dict(TINY_TRAIN, steps=4, implicit_offsets_per_step=3, precision=precision)
     train([tiny_extract], stage="implicit", profile=str(tiny_profile), out=tmp_path / "full", overrides=over,
           progress=False)
     part = train([tiny_extract], stage="implicit", profile=str(tiny_profile), out=tmp_path / "cut",
