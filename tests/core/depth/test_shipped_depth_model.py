@@ -41,3 +41,21 @@ def test_missing_shipped_model_names_the_training_command(two_frames, tmp_path, 
         predict_depth(two_frames, None, progress=False, log=lambda *a: None)
     with pytest.raises(InputError, match="skyeye train-depth"):
         predict_depth(two_frames, tmp_path / "nope.pt", progress=False, log=lambda *a: None)
+
+
+def test_checkpoint_of_another_aspect_ratio_is_a_clear_error(two_frames, tmp_path):
+    from skyeye_core.config import config_to_dict
+    from skyeye_core.depth.checkpoint import save_checkpoint
+    from skyeye_core.depth.config import depth_config_from_dict, load_depth_profile
+    from skyeye_core.depth.network import build_depth_net
+
+    d = config_to_dict(load_depth_profile("lite"))
+    d.update(name="square", image_wh=[64, 64])
+    d["encoder"].update(backbone="mobilenet_v3_small", neck_channels=16, fusion_channels=8, out_channels=16)
+    d["decoder"]["channels"] = [16, 8, 8]
+    cfg = depth_config_from_dict(d)
+    ck = tmp_path / "square.pt"
+    save_checkpoint(ck, {"config": config_to_dict(cfg), "model": build_depth_net(cfg).state_dict(), "step": 0,
+                         "total_steps": 1, "complete": True, "curve": [], "elapsed_s": 0.0, "rng": None})
+    with pytest.raises(InputError, match="aspect"):
+        predict_depth(two_frames, ck, progress=False, log=lambda *a: None)
