@@ -110,12 +110,15 @@ def load_predictor(model, num_threads: int = 0, name: str | None = None) -> BevP
         path = Path(model)
         if not path.is_file():
             raise InputError(f"model {path}: file not found; expected a checkpoint (.pt) or an exported .onnx")
-        if num_threads > 0:
-            import torch
-
-            torch.set_num_threads(int(num_threads))
         if path.suffix.lower() == ".onnx":
             return OnnxBevPredictor(path, num_threads=num_threads, name=name)
+        import torch
+
+        from ..train.runtime import pick_threads
+
+        # 0 = every core only on an idle machine, else 1 (2 threads next to other processes measured 0.6-1.2 s
+        # per lite frame against 0.23-0.39 s with 1)
+        torch.set_num_threads(pick_threads(num_threads))
         return TorchBevPredictor(_load_net(path), name=name or _run_name(path))
     if hasattr(model, "cfg") and hasattr(model, "bev_logits"):
         return TorchBevPredictor(model, name=name or "model")
