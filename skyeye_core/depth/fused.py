@@ -34,7 +34,7 @@ class FusedDepthConfig:
     """
 
     agree_rel: float = 0.15
-    fill_vertical: bool = True
+    fill_vertical: bool = False
     flat_geometry: bool = True
 
     def __post_init__(self) -> None:

@@ -15,8 +15,8 @@ geometric:
   max_depth_m: 80.0       # contacts farther than this get no depth
 fused:
   agree_rel: 0.15         # network depth within 15 % of the geometry counts as agreeing (then it is used)
-  fill_vertical: true     # vertical pixels without a ground contact take the network depth
-  flat_geometry: true     # road, sidewalk, terrain always take the plane (test seeds: road 75 -> see docs)
+  fill_vertical: false    # true: vertical pixels without a ground contact take the network depth (val: worse)
+  flat_geometry: true     # road, sidewalk, terrain always take the plane (val: road 88 -> 91)
 accumulate: true          # false = t0 alone (Table 3 "no accumulation")
 lift: depth               # depth | ipm (Table 3 "IPM instead of depth": flat-ground back-projection)
 dynamic_mode: box         # box | cluster (no boxes) | points (no clustering, no boxes)

@@ -118,12 +118,12 @@ def test_fused_picks_the_geometry_where_the_network_is_perturbed():
     net[:5] = 50.0  # sky
     net[5:20, 60:70] = 30.0  # geometry has nothing here
     net[45:50, :] *= 1.6  # ... but here: perturbed by 60 %
-    cfg = FusedDepthConfig(agree_rel=0.15, flat_geometry=False)
-    f = fuse_depth(geo, net, lab, cfg)
+    cfg = FusedDepthConfig(agree_rel=0.15, flat_geometry=False, fill_vertical=True)
+    f = fuse_depth(geo, net, lab, cfg)  # fill_vertical on below
     assert np.allclose(f[45:50], geo[45:50])  # disagreement: geometry
     assert np.allclose(f[50:], net[50:])  # agreement: the network
     assert np.allclose(f[20:40, 60:90], net[20:40, 60:90])  # the car agrees too
-    f0 = fuse_depth(geo, net, lab, FusedDepthConfig(agree_rel=0.15))  # default: flat classes keep the plane
+    f0 = fuse_depth(geo, net, lab, FusedDepthConfig(agree_rel=0.15, fill_vertical=True))  # flat classes keep the plane
     assert np.allclose(f0[50:], geo[50:]) and np.allclose(f0[20:40, 60:90], net[20:40, 60:90])
     assert np.allclose(f[5:20, 60:70], 30.0)  # no geometry: the network (a vertical class)
     assert (f[:5] == 0).all()  # sky: none
