@@ -5,8 +5,9 @@ steps: 0                      # 0 = epochs x samples / batch
 epochs: 4.0                   # at 100 % of the labels (scaled by the Table 2 protocol for --percent)
 scale_epochs_with_percent: true
 batch_size: 4
-lr: 0.005                     # stage 1 (paper)
-lr_explicit: 0.005            # stage 2: the official code's 0.005 (paper: 0.001); short CPU runs need the larger step
+lr: 0.001                     # AdamW (paper: SGD 0.005; see docs/training.md "Optimizer")
+lr_explicit: 0.001            # AdamW (paper: SGD 0.001)
+optimizer: adamw              # sgd = the paper; adamw: a from-scratch net learns nothing but the class prior with SGD in a CPU budget
 momentum: 0.9
 nesterov: false
 weight_decay: 0.0001

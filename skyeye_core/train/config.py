@@ -33,6 +33,10 @@ class TrainConfig:
         scale_epochs_with_percent: with ``--percent p`` the number of epochs follows the paper's
             Table 2 protocol (x 300/20 at 0.1 %, x 100/20 at 1 %, ...; log-interpolated).
         batch_size: samples per step and process.
+        optimizer: ``sgd`` (the paper: momentum, Nesterov and weight decay below) or ``adamw``
+            (betas 0.9/0.999, decoupled weight decay ``weight_decay``; the lite default: a from-scratch
+            network on a short CPU budget learns nothing beyond the class prior with SGD at 0.005 in
+            300 steps, see docs/training.md).
         lr: base learning rate (paper: 0.005 stage 1, 0.001 stage 2).
         lr_explicit: base LR of stage 2 (None: ``lr``).
         momentum: SGD momentum (paper 0.9; the official code silently used 0).
@@ -77,6 +81,7 @@ class TrainConfig:
     epochs: float = 20.0
     scale_epochs_with_percent: bool = True
     batch_size: int = 3
+    optimizer: Literal["sgd", "adamw"] = "sgd"
     lr: float = 0.005
     lr_explicit: float | None = 0.001
     momentum: float = 0.9

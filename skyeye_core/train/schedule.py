@@ -55,8 +55,10 @@ def lr_at(step: int, total: int, base: float, milestones, gammas) -> float:
     return base * factor
 
 
-def make_optimizer(params, cfg: TrainConfig, base_lr: float) -> torch.optim.SGD:
-    """SGD with the config's momentum, Nesterov and weight decay (the paper's settings)."""
+def make_optimizer(params, cfg: TrainConfig, base_lr: float) -> torch.optim.Optimizer:
+    """SGD with the config's momentum, Nesterov and weight decay (the paper's settings), or AdamW."""
+    if cfg.optimizer == "adamw":
+        return torch.optim.AdamW(params, lr=base_lr, betas=(0.9, 0.999), weight_decay=cfg.weight_decay)
     return torch.optim.SGD(params, lr=base_lr, momentum=cfg.momentum, nesterov=cfg.nesterov and cfg.momentum > 0,
                            weight_decay=cfg.weight_decay)
 

@@ -64,3 +64,19 @@ def test_train_config_checks_modes_and_keys(tmp_path):
     (tmp_path / "t.yaml").write_text("batch_sise: 3\n")
     with pytest.raises(ValueError, match="batch_sise"):
         load_train_config("lite", config=tmp_path / "t.yaml")
+
+
+def test_optimizer_mode_picks_sgd_or_adamw_and_rejects_others():
+    import torch
+
+    from skyeye_core.train.config import TrainConfig
+    from skyeye_core.train.schedule import make_optimizer
+
+    p = [torch.nn.Parameter(torch.zeros(3))]
+    sgd = make_optimizer(p, TrainConfig(optimizer="sgd", momentum=0.9, weight_decay=1e-4), 0.005)
+    assert isinstance(sgd, torch.optim.SGD) and sgd.param_groups[0]["momentum"] == 0.9  # the paper, not momentum 0
+    adamw = make_optimizer(p, TrainConfig(optimizer="adamw", weight_decay=1e-4), 0.001)
+    assert isinstance(adamw, torch.optim.AdamW) and adamw.param_groups[0]["lr"] == 0.001
+    assert adamw.param_groups[0]["weight_decay"] == 1e-4
+    with pytest.raises(ValueError, match="optimizer"):
+        TrainConfig(optimizer="adam")
