@@ -54,7 +54,7 @@ def read_frames(bag: Path) -> tuple[dict, list[int]]:
     frames: dict[int, dict] = {}
     topics = [tm.image, tm.image_compressed, tm.fv_semantic, tm.bev_gt]
     with BagReader(bag) as r:
-        for topic, msgtype, _, msg in r.messages([t for t in topics if t in r.topics]):
+        for topic, _msgtype, _, msg in r.messages([t for t in topics if t in r.topics]):
             f = frames.setdefault(header_stamp_ns(msg), {})
             if topic == tm.image:
                 f["rgb"] = image_to_rgb(msg)

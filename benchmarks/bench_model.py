@@ -212,7 +212,7 @@ def write_markdown(data: dict) -> None:
     lines = [
         "# Model size and speed",
         "",
-        f"Command: `.venv/bin/python benchmarks/bench_model.py` (writes `benchmarks/results/model.json`).",
+        "Command: `.venv/bin/python benchmarks/bench_model.py` (writes `benchmarks/results/model.json`).",
         f"Machine: 2-core CPU dev box ({data['cpu']}), shared with up to 5 other developers; the 1-minute load "
         "average during each profile's run is in the table (a load above 2 means the cores were shared, and wall "
         "times grow with it). CPU = process CPU time per frame (user + sys, all threads), which is far less "

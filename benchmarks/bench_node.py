@@ -84,7 +84,6 @@ def pct(values, q) -> float:
 
 def run_scenario(ctx, model: Path, name: str, wh: tuple[int, int], rate_hz: float, duration_s: float,
                  num_threads: int, warmup_s: float = 3.0) -> dict:
-    import rclpy
     from diagnostic_msgs.msg import DiagnosticArray
     from nav_msgs.msg import OccupancyGrid
     from rclpy.executors import SingleThreadedExecutor
@@ -103,7 +102,7 @@ def run_scenario(ctx, model: Path, name: str, wh: tuple[int, int], rate_hz: floa
     node = Node("bench_camera", namespace=ns, context=ctx)
     executor = SingleThreadedExecutor(context=ctx)
     executor.add_node(node)
-    grids: "queue.Queue[tuple[int, int]]" = queue.Queue()
+    grids: queue.Queue[tuple[int, int]] = queue.Queue()
     diags: list[dict] = []
 
     def on_grid(msg):
@@ -198,6 +197,7 @@ def run_scenario(ctx, model: Path, name: str, wh: tuple[int, int], rate_hz: floa
 
 def overhead_parts(model: Path) -> dict:
     """The node's per-frame work apart from the model, in this process without DDS (ms, median of 30)."""
+    import onnx
     from builtin_interfaces.msg import Time
     from sensor_msgs.msg import Image
 
@@ -208,8 +208,6 @@ def overhead_parts(model: Path) -> dict:
     from skyeye_ros.node.inputs import frame_from_image
     from skyeye_ros.node.params import PARAM_SPECS, params_from_values
     from skyeye_ros.node.preprocess import prepare_input
-
-    import onnx
 
     meta = ModelMetadata.from_json({p.key: p.value for p in onnx.load(str(model), load_external_data=False).metadata_props}[METADATA_KEY])
     values = {s.name: s.default for s in PARAM_SPECS}
@@ -236,8 +234,8 @@ def overhead_parts(model: Path) -> dict:
         msg.header.frame_id = "cam"
         K = default_intrinsics(wh)
         key = f"{wh[0]}x{wh[1]}"
-        out[f"image_msg_to_frame_{key}_ms"] = med(lambda: frame_from_image(msg, "image"))
-        out[f"resize_to_model_{key}_ms"] = med(lambda: prepare_input(rgb, K, meta.image_wh))
+        out[f"image_msg_to_frame_{key}_ms"] = med(lambda msg=msg: frame_from_image(msg, "image"))
+        out[f"resize_to_model_{key}_ms"] = med(lambda rgb=rgb, K=K: prepare_input(rgb, K, meta.image_wh))
     out["encode_semantic_cost_color_ms"] = med(lambda: enc.encode(classes, conf, Time(), "cam"))
     return out
 

@@ -14,7 +14,6 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from pathlib import Path
 
-
 from ..config import ConfigError, config_from_dict, config_to_dict, read_profile_yaml
 from ..geometry.camera import make_K
 from ..geometry.grid import LITE_GRID, PAPER_GRID, GridSpec
