@@ -38,7 +38,15 @@ T = TypeVar("T")
 
 
 class ConfigError(ValueError):
-    """A config file or mapping does not match its dataclass."""
+    """A config file or mapping does not match its dataclass.
+
+    ``unknown_keys`` names the unknown top-level keys when that is the error (else empty), so a
+    caller can add a hint for a key that moved elsewhere.
+    """
+
+    def __init__(self, message: str, unknown_keys: tuple[str, ...] = ()) -> None:
+        super().__init__(message)
+        self.unknown_keys = tuple(unknown_keys)
 
 
 def _convert(tp: Any, value: Any, where: str) -> Any:
@@ -90,7 +98,7 @@ def config_from_dict(cls: type[T], data: dict | None, where: str = "config") -> 
     names = {f.name for f in dataclasses.fields(cls)}
     unknown = sorted(set(data) - names)
     if unknown:
-        raise ConfigError(f"{where}: unknown key(s) {unknown}; valid keys: {sorted(names)}")
+        raise ConfigError(f"{where}: unknown key(s) {unknown}; valid keys: {sorted(names)}", tuple(unknown))
     kwargs = {k: _convert(hints[k], v, f"{where}.{k}") for k, v in data.items()}
     try:
         return cls(**kwargs)

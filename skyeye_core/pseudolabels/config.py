@@ -12,7 +12,7 @@ from pathlib import Path
 from typing import Literal, get_args
 
 from ..classes import BEV_CLASSES, BEV_DYNAMIC, BEV_STATIC
-from ..config import ConfigError, config_from_dict, load_config
+from ..config import ConfigError, load_config, replace_config
 from ..depth.fused import FusedDepthConfig
 from ..depth.geometric import GeometricDepthConfig
 
@@ -214,26 +214,18 @@ def default_profile_path() -> Path:
 
 def load_pseudolabel_config(path: str | Path | None = None, overrides: dict | None = None) -> PseudolabelConfig:
     """Config from YAML (``None`` = defaults), then ``overrides`` (dict); errors name the file and key."""
+    cfg = PseudolabelConfig()
     if path is not None:
-        import yaml
-
         try:
-            data = yaml.safe_load(Path(path).read_text()) or {}
-        except (OSError, yaml.YAMLError):
-            data = {}
-        for k in data if isinstance(data, dict) else ():
-            if k in _MOVED:
-                raise ConfigError(f"{path}: key {k!r}: {_MOVED[k]}")
-    cfg = PseudolabelConfig() if path is None else load_config(PseudolabelConfig, path)
+            cfg = load_config(PseudolabelConfig, path)
+        except ConfigError as exc:
+            moved = [k for k in exc.unknown_keys if k in _MOVED]
+            if moved:
+                raise ConfigError(f"{path}: key {moved[0]!r}: {_MOVED[moved[0]]}") from None
+            raise
     if overrides:
-        from ..config import config_to_dict
-
-        d = config_to_dict(cfg)
-        for k, v in overrides.items():
+        for k in overrides:
             if k in _MOVED:
                 raise ConfigError(f"pseudolabel config override {k!r}: {_MOVED[k]}")
-            if k not in d:
-                raise ConfigError(f"pseudolabel config override: unknown key {k!r}")
-            d[k] = v
-        cfg = config_from_dict(PseudolabelConfig, d, "pseudolabel config override")
+        cfg = replace_config(cfg, overrides, "pseudolabel config override")
     return cfg
