@@ -244,7 +244,21 @@ def export_models(a, work: Path, results: dict) -> None:
                       "command": f"skyeye export {ckpt} --out {path}"}
     results["exports"] = out
     if out:
-        atomic_write_text(Path(a.models_dir) / "README.md", models_readme(results))
+        update_models_readme(Path(a.models_dir) / "README.md", models_readme(results))
+
+
+BEGIN, END = "<!-- paper_tables.py: begin -->", "<!-- paper_tables.py: end -->"
+
+
+def update_models_readme(path: Path, section: str) -> None:
+    """Replace this script's section of ``models/README.md`` (between BEGIN/END markers), keeping the other entries."""
+    block = f"{BEGIN}\n{section.rstrip()}\n{END}\n"
+    text = path.read_text() if path.is_file() else "# Shipped models\n\n"
+    if BEGIN in text and END in text:
+        text = text[:text.index(BEGIN)] + block + text[text.index(END) + len(END):].lstrip("\n")
+    else:
+        text = text.rstrip("\n") + "\n\n" + block
+    atomic_write_text(path, text)
 
 
 def main(argv=None) -> int:

@@ -122,7 +122,7 @@ def render(results: dict) -> str:
 def models_readme(results: dict) -> str:
     """models/README.md: what the Table 1 ONNX files are and how they were made."""
     ex = results.get("exports") or {}
-    lines = ["# Shipped BEV models (lite profile)", "",
+    lines = ["## BEV models (lite profile): skyeye_lite.onnx, supervised_lite.onnx", "",
              "Made by `benchmarks/paper_tables.py` (details, per-class tables and every command: "
              "benchmarks/results/paper_tables.md).", ""]
     for f, e in ex.items():
@@ -130,7 +130,7 @@ def models_readme(results: dict) -> str:
         if r is None:
             continue
         miou = r.get("eval", {}).get("miou")
-        lines += [f"## {f}", "",
+        lines += [f"### {f}", "",
                   f"- training: `{r['command']}`" + (f" after `{results['runs']['implicit']['command']}`"
                                                      if r.get("init") == "implicit" else ""),
                   f"- labels: {'pseudolabels (no BEV ground truth anywhere in its making)' if r['labels'] == 'pseudo' else 'BEV ground truth (the supervised reference, same budget)'}",

@@ -70,3 +70,13 @@ def test_dry_run_prints_the_plan_and_writes_nothing(pt, tmp_path, capsys):
     out = capsys.readouterr().out
     assert "implicit" in out and "skyeye_100" in out and "--labels gt" in out and "estimated wall time" in out
     assert not work.exists() and not (tmp_path / "r.json").exists()
+
+
+def test_models_readme_section_is_replaced_and_other_entries_kept(pt, tmp_path):
+    readme = tmp_path / "README.md"
+    readme.write_text("# Shipped models\n\n## Depth model\n\nkeep me\n")
+    pt.update_models_readme(readme, "## BEV models\n\nfirst\n")
+    pt.update_models_readme(readme, "## BEV models\n\nsecond\n")
+    text = readme.read_text()
+    assert "keep me" in text and "second" in text and "first" not in text
+    assert text.count(pt.BEGIN) == 1 and text.count(pt.END) == 1
