@@ -17,7 +17,7 @@ against the BEV GT only afterwards, for the report.
 
 Resumable: a run whose ``last.pt`` and ``eval_test.json`` exist is skipped; an interrupted run resumes
 (``resume=True``). Results after every run: ``benchmarks/results/paper_tables.json`` and ``.md``; the Table 1 models
-are exported to ``models/skyeye_lite.onnx`` and ``models/supervised_lite.onnx`` (with ``models/README.md``).
+are exported to ``models/skyeye_lite.onnx`` and ``models/supervised_lite.onnx`` (with a section of ``models/README.md``).
 
 Run (the lead; heavy): ``flock /tmp/skyeye_heavy.lock timeout 3h .venv/bin/python benchmarks/paper_tables.py``;
 ``--dry-run`` prints the plan, steps and an estimated wall time, and writes nothing.
