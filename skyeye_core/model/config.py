@@ -16,7 +16,7 @@ from pathlib import Path
 
 from ..config import ConfigError, config_from_dict, config_to_dict, read_profile_yaml
 from ..geometry.camera import make_K
-from ..geometry.grid import LITE_GRID, PAPER_GRID, GridSpec
+from ..geometry.grid import NAMED_GRIDS, GridSpec
 
 __all__ = [
     "BACKBONES",
@@ -34,7 +34,6 @@ __all__ = [
     "profile_to_dict",
 ]
 
-NAMED_GRIDS: dict[str, GridSpec] = {"paper": PAPER_GRID, "lite": LITE_GRID}
 PROFILE_NAMES: tuple[str, ...] = ("paper", "lite")
 
 # torchvision feature extractors: name -> (indices into ``features`` whose outputs are the taps at
