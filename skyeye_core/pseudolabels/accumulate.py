@@ -14,10 +14,11 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..classes import BEV_STATIC
-from ..geometry import inv_T
-from ..geometry.frames import levelled_T_odom_cam
+from ..geometry import T_cam0_cami, levelled_T_grid_cam
 from .lift import ground_filter_mask, lift_labels
 
+# T_cam0_cami and levelled_T_grid_cam live in skyeye_core.geometry.frames; re-exported here for the callers that
+# accumulate clouds with them
 __all__ = ["FrameCloud", "voxel_downsample", "frame_cloud", "accumulate", "T_cam0_cami", "levelled_T_grid_cam"]
 
 
@@ -120,16 +121,6 @@ def frame_cloud(
         return FrameCloud(np.concatenate([ps, pd]), np.concatenate([is_, id_]), np.concatenate([cs, cd]))
     p, i, c = voxel_downsample(pts, ids, voxel_m)
     return FrameCloud(p, i, c)
-
-
-def T_cam0_cami(T_odom_cam0: np.ndarray, T_odom_cami: np.ndarray) -> np.ndarray:
-    """(4, 4) transform carrying frame-i camera points into the t0 camera frame."""
-    return inv_T(T_odom_cam0) @ np.asarray(T_odom_cami, dtype=np.float64)
-
-
-def levelled_T_grid_cam(T_odom_cam: np.ndarray) -> np.ndarray:
-    """(4, 4) camera -> levelled grid frame (see :func:`skyeye_core.geometry.frames.levelled_T_odom_cam`)."""
-    return inv_T(levelled_T_odom_cam(T_odom_cam)) @ np.asarray(T_odom_cam, dtype=np.float64)
 
 
 def accumulate(clouds: list[FrameCloud], T_cam0_list: list[np.ndarray]) -> FrameCloud:

@@ -38,8 +38,7 @@ from ..depth.fused import fuse_depth
 from ..depth.geometric import check_extrinsics, geometric_depth
 from ..errors import InputError
 from ..evaluate.confusion import ConfusionMeter, confusion_matrix
-from ..geometry import bev_fov_mask, picture_to_tensor, tensor_to_picture
-from .accumulate import T_cam0_cami, levelled_T_grid_cam
+from ..geometry import T_cam0_cami, bev_fov_mask, levelled_T_grid_cam, picture_to_tensor, tensor_to_picture
 from .config import DEPTH_SOURCES, PseudolabelConfig, load_pseudolabel_config
 from .ipm import ipm_depth_map
 from .pipeline import FrameCloudCache, lift_frame, pseudolabel_window
