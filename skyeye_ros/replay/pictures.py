@@ -12,7 +12,6 @@ with the model metadata's palette, unknown black. Map colours (docs/replay.md):
 
 from __future__ import annotations
 
-import os
 from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
@@ -20,6 +19,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from skyeye_core.atomic import atomic_write_bytes
 from skyeye_core.classes import IGNORE_ID
 from skyeye_core.geometry import tensor_to_picture
 
@@ -125,12 +125,10 @@ def video_frame(rgb: np.ndarray, bev_picture: np.ndarray, height: int = 144) -> 
 
 def write_png(path: Path, rgb: np.ndarray) -> None:
     """Write an RGB picture as PNG (via a temporary name, so no half-written file stays)."""
-    tmp = path.with_name(f".{path.name}.tmp")
     ok, buf = cv2.imencode(".png", cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR), [cv2.IMWRITE_PNG_COMPRESSION, 1])
     if not ok:
         raise OSError(f"{path}: PNG encoding failed")
-    tmp.write_bytes(buf.tobytes())
-    os.replace(tmp, path)
+    atomic_write_bytes(path, buf.tobytes())
 
 
 def gif_palette(extra_rgb=(), sample_rgb: np.ndarray | None = None) -> np.ndarray:

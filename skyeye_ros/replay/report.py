@@ -10,10 +10,9 @@ plus ``latency_ms``, ``model`` (the ONNX metadata), ``ipm`` and ``compare`` (sam
 from __future__ import annotations
 
 import html
-import json
-import os
 from pathlib import Path
 
+from skyeye_core.atomic import atomic_write_json
 from skyeye_core.evaluate.bev_metrics import table1_markdown
 
 __all__ = ["metrics_document", "write_json", "metrics_markdown", "index_html", "METRIC_KEYS"]
@@ -23,9 +22,8 @@ METRIC_KEYS = ("miou", "miou_present", "per_class", "present", "frames", "cells"
 
 
 def write_json(path: Path, doc: dict) -> None:
-    tmp = path.with_name(f".{path.name}.tmp")
-    tmp.write_text(json.dumps(doc, indent=2, sort_keys=False) + "\n")
-    os.replace(tmp, path)
+    """``doc`` as indented JSON, written atomically (temporary sibling, then rename)."""
+    atomic_write_json(path, doc, indent=2)
 
 
 def metrics_document(metrics: dict, model_meta: dict, replay_info: dict, extra: dict) -> dict:
