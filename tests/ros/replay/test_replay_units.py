@@ -155,17 +155,22 @@ def test_offline_replay_never_imports_rclpy(tiny_bag, known_lite_model, tmp_path
     assert OnnxBevModel(known_lite_model).metadata.grid == LITE_GRID
 
 
-def test_fast_gt_majority_equals_the_extracts_rule():
+def test_paper_gt_for_a_lite_model_takes_the_extracts_2x2_majority():
+    from skyeye_core.geometry import PAPER_GRID, R_CAM_OCCGRID
     from skyeye_core.labels import downsample_labels
-    from skyeye_ros.replay.gt import majority_2x2
+    from skyeye_ros.replay.gt import gt_on_grid
 
-    rng = np.random.default_rng(0)
-    for values in ([0, 1, 2, 255], [3, 255], list(range(8)) + [255], [255]):
-        labels = rng.choice(values, (44, 48)).astype(np.uint8)
-        np.testing.assert_array_equal(majority_2x2(labels), downsample_labels(labels, 2))
+    T = np.eye(4)
+    T[:3, :3] = R_CAM_OCCGRID
+    z, x = PAPER_GRID.bev_shape_zx
+    info = {"T_frame_occgrid": T, "width": z, "height": x, "resolution": PAPER_GRID.bev_cell_m}
+    labels = np.random.default_rng(0).choice([0, 1, 2, 255], (z, x)).astype(np.uint8)
+    out = gt_on_grid(labels, info, LITE_GRID)
+    assert out.shape == LITE_GRID.bev_shape_zx
+    np.testing.assert_array_equal(out, downsample_labels(labels, 2))
     # known answers: a tie goes to the lowest id, unknown never votes, an all-unknown block stays unknown
-    block = np.array([[5, 3, 255, 255], [3, 5, 255, 4]], np.uint8)
-    np.testing.assert_array_equal(majority_2x2(block), [[3, 4]])
+    block = np.array([[5, 3, 255, 255, 255, 255], [3, 5, 255, 4, 255, 255]], np.uint8)
+    np.testing.assert_array_equal(downsample_labels(block, 2), [[3, 4, 255]])
 
 
 def test_gif_frames_keep_the_class_colours_exactly(tmp_path):
