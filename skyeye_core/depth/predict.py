@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import hashlib
 import json
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -19,6 +18,7 @@ import torch
 from ..data.extract import Extract
 from ..data.files import atomic_write_json, write_depth_npy
 from ..errors import InputError
+from ..progress import progress as progress_bar
 from .checkpoint import load_depth_model
 from .dataset import load_resized_rgb
 
@@ -96,11 +96,9 @@ def _predict(extract_dir, checkpoint, batch_size: int, overwrite: bool, progress
             raise InputError(f"{out_dir}: holds predictions of another checkpoint ({prev.get('checkpoint')}); pass --overwrite")
     atomic_write_json(meta_path, meta)
     todo = [f.index for f in ex.frames if overwrite or not ex.path("depth_pred", f.index).is_file()]
-    from tqdm import tqdm
-
     h, w = ex.image_wh[1], ex.image_wh[0]
     written = 0
-    with torch.no_grad(), tqdm(total=len(todo), desc="predict-depth", unit="img", disable=not progress, file=sys.stderr) as bar:
+    with torch.no_grad(), progress_bar(total=len(todo), desc="predict-depth", unit="img", enabled=progress) as bar:
         for k in range(0, len(todo), batch_size):
             ids = todo[k: k + batch_size]
             x = torch.from_numpy(np.stack([load_resized_rgb(ex, i, cfg.image_wh).transpose(2, 0, 1) for i in ids])).float() / 255.0

@@ -10,7 +10,6 @@ delta<1.25 to the curve at every checkpoint.
 from __future__ import annotations
 
 import math
-import sys
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -21,6 +20,7 @@ import torch
 from ..config import replace_config
 from ..data.files import atomic_write_json
 from ..errors import InputError
+from ..progress import progress as progress_bar
 from .checkpoint import load_checkpoint, save_checkpoint
 from .config import DepthConfig, depth_config_to_dict, load_depth_profile
 from .dataset import DepthSamples, colour_jitter, flip_batch, load_resized_rgb, static_mask
@@ -133,9 +133,7 @@ def _train(extracts, cfg: DepthConfig, out: Path, val, overwrite: bool, time_lim
             log(f"{out}: already trained ({state['step']} steps); nothing to do")
             return TrainResult(out, state["step"], state["curve"][-1]["loss"] if state["curve"] else math.nan,
                                state.get("elapsed_s", 0.0), state["curve"], already_complete=True)
-    from tqdm import tqdm
-
-    with tqdm(desc="load frames", unit="img", disable=not progress, leave=False, file=sys.stderr) as bar:
+    with progress_bar(desc="load frames", unit="img", enabled=progress, leave=False) as bar:
         data = DepthSamples.from_extracts(extracts, cfg.image_wh, cfg.loss.source_offsets, progress=bar,
                                           labels=cfg.loss.semantic_mask,
                                           geometric=cfg.loss.ground_classes if cfg.loss.ground_weight > 0 else None)
@@ -173,7 +171,7 @@ def _train(extracts, cfg: DepthConfig, out: Path, val, overwrite: bool, time_lim
         })
         atomic_write_json(curve_path(out), {"profile": cfg.name, "steps": total, "elapsed_s": elapsed, "curve": curve})
 
-    with tqdm(total=total, initial=step, desc="train-depth", unit="step", disable=not progress, file=sys.stderr) as bar:
+    with progress_bar(total=total, initial=step, desc="train-depth", unit="step", enabled=progress) as bar:
         while step < total:
             for g in opt.param_groups:
                 g["lr"] = tc.lr * (tc.lr_decay if step >= decay_step else 1.0)

@@ -39,6 +39,7 @@ from ..depth.geometric import check_extrinsics, geometric_depth
 from ..errors import InputError
 from ..evaluate.confusion import ConfusionMeter, confusion_matrix
 from ..geometry import T_cam0_cami, bev_fov_mask, levelled_T_grid_cam, picture_to_tensor, tensor_to_picture
+from ..progress import progress as progress_bar
 from .config import DEPTH_SOURCES, PseudolabelConfig, load_pseudolabel_config
 from .ipm import ipm_depth_map
 from .pipeline import FrameCloudCache, lift_frame, pseudolabel_window
@@ -260,9 +261,7 @@ def run_pseudolabel(
     jobs = [_Job(str(ex.root), str(out), depth, config_to_dict(cfg), tuple(c), vis, resume)
             for c in _chunks(targets, int(workers)) if c]
     results: list[dict] = []
-    from tqdm import tqdm
-
-    bar = tqdm(total=len(targets), desc="pseudolabel", unit="frame", disable=not progress)
+    bar = progress_bar(total=len(targets), desc="pseudolabel", unit="frame", enabled=progress)
     if len(jobs) <= 1:
         for job in jobs:
             results += _run_job(job, bar.update)

@@ -28,6 +28,7 @@ import numpy as np
 from skyeye_core.datasets.kitti360 import kitti360_to_fv
 from skyeye_core.errors import InputError
 from skyeye_core.geometry import PAPER_GRID, inv_T, resize_intrinsics
+from skyeye_core.progress import progress as progress_bar
 
 from .bev import BevRelease
 from .calib import DEFAULT_CAMERA_HEIGHT_M, make_rig, read_cam_to_pose, read_perspective
@@ -231,11 +232,7 @@ def kitti360_to_bag(root: str | Path, sequence: str, out: str | Path, frames: st
               "skyeye.kitti360.size": f"{W}x{H}", "skyeye.kitti360.interpolate": str(bool(interpolate)),
               "skyeye.kitti360.camera_height_m": repr(float(rig.camera_height_m)),
               "skyeye.kitti360.T_world_odom": " ".join(repr(float(v)) for v in T_world_odom.reshape(-1))}
-    bar = None
-    if progress:
-        from tqdm import tqdm
-
-        bar = tqdm(total=len(jobs), desc="kitti360-to-bag", unit="frame")
+    bar = progress_bar(total=len(jobs), desc="kitti360-to-bag", unit="frame") if progress else None
     t_write = time.perf_counter()
     with BagWriter(out, overwrite=overwrite, custom_data=custom) as bag, \
             ThreadPoolExecutor(max_workers=max(1, int(workers))) as pool:
