@@ -11,7 +11,7 @@ import pytest
 rclpy = pytest.importorskip("rclpy")
 
 from nav_msgs.msg import OccupancyGrid, Odometry  # noqa: E402
-from node_harness import Probe, RosHarness, image_msg, info_msg, stamp, stamp_ns, wait_until  # noqa: E402
+from node_harness import Probe, image_msg, info_msg, stamp, stamp_ns, wait_until  # noqa: E402
 from node_models import MARK_CLASS, MARK_ZX, TEST_GRID, make_known_model  # noqa: E402
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy  # noqa: E402
 
@@ -23,13 +23,6 @@ W, H = 64, 32
 CELL = TEST_GRID.bev_cell_m  # 0.25 m
 N_CELLS = 40  # size_m 10
 AHEAD_M = 3.0
-
-
-@pytest.fixture(scope="module")
-def ros():
-    harness = RosHarness()
-    yield harness
-    harness.close()
 
 
 @pytest.fixture(scope="module")

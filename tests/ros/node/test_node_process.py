@@ -15,7 +15,7 @@ import pytest
 
 rclpy = pytest.importorskip("rclpy")
 
-from node_harness import Probe, RosHarness, image_msg, info_msg, stamp, stamp_ns, wait_until  # noqa: E402
+from node_harness import Probe, image_msg, info_msg, stamp, stamp_ns, wait_until  # noqa: E402
 from node_models import TEST_IMAGE_WH, make_known_model  # noqa: E402
 from rclpy.qos import ReliabilityPolicy  # noqa: E402
 
@@ -33,13 +33,6 @@ def run_node(args: list[str], **kw) -> subprocess.Popen:
     env = dict(os.environ, PYTHONUNBUFFERED="1", RCUTILS_LOGGING_BUFFERED_STREAM="0")
     return subprocess.Popen(node_command() + ["--ros-args", *args], env=env, stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True, **kw)
-
-
-@pytest.fixture(scope="module")
-def ros():
-    harness = RosHarness()
-    yield harness
-    harness.close()
 
 
 def test_console_script_serves_remapped_camera_topics_from_the_parameter_file(ros, repo_root, tmp_path):

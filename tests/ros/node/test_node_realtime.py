@@ -11,7 +11,7 @@ import pytest
 
 rclpy = pytest.importorskip("rclpy")
 
-from node_harness import Probe, RosHarness, image_msg, info_msg, stamp, stamp_ns, wait_until  # noqa: E402
+from node_harness import Probe, image_msg, info_msg, stamp, stamp_ns, wait_until  # noqa: E402
 from node_models import TEST_IMAGE_WH, make_known_model, make_slow_model  # noqa: E402
 from rclpy.qos import DurabilityPolicy, ReliabilityPolicy  # noqa: E402
 
@@ -22,13 +22,6 @@ K_TEST = make_K(40.0, 40.0, 31.5, 15.5)
 RATE_HZ = 30.0
 NUM_FRAMES = 90
 BASE_SEC = 1000
-
-
-@pytest.fixture(scope="module")
-def ros():
-    harness = RosHarness()
-    yield harness
-    harness.close()
 
 
 def test_30hz_into_a_100ms_model_gives_bounded_lag_and_counts_dropped_frames(ros, tmp_path):

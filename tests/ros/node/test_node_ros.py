@@ -15,7 +15,6 @@ rclpy = pytest.importorskip("rclpy")
 
 from node_harness import (  # noqa: E402
     Probe,
-    RosHarness,
     compressed_msg,
     image_msg,
     info_msg,
@@ -35,13 +34,6 @@ from skyeye_ros.node.bev_node import SkyEyeBevNode  # noqa: E402
 CAM_HEIGHT_M = 1.5
 K_TEST = make_K(40.0, 40.0, 31.5, 15.5)  # pixels of a 64x32 image
 W, H = TEST_IMAGE_WH
-
-
-@pytest.fixture(scope="module")
-def ros():
-    harness = RosHarness()
-    yield harness
-    harness.close()
 
 
 @pytest.fixture(scope="module")
