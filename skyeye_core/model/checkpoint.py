@@ -28,6 +28,7 @@ from ..config import ConfigError
 from ..errors import InputError
 from .config import ModelConfig, profile_from_dict, profile_to_dict
 from .skyeye import SkyEyeNet
+from .torch_file import read_torch_file
 
 __all__ = ["BEV_KIND", "CHECKPOINT_VERSION", "LEGACY_FORMAT", "save_state", "load_state", "save_checkpoint",
            "read_checkpoint", "load_checkpoint"]
@@ -52,12 +53,7 @@ def load_state(path: str | os.PathLike, kinds: tuple[str, ...], versions: tuple[
     of another kind or of an unsupported version. A version-1 BEV file is converted to the
     current layout."""
     path = Path(path)
-    if not path.is_file():
-        raise InputError(f"checkpoint {path}: file not found")
-    try:
-        state = torch.load(path, map_location="cpu", weights_only=weights_only)
-    except Exception as exc:  # torch raises several types for bad files
-        raise InputError(f"checkpoint {path}: not a readable torch checkpoint ({str(exc).splitlines()[0]})") from None
+    state = read_torch_file(path, "checkpoint", "a readable torch checkpoint", weights_only=weights_only)
     if isinstance(state, dict) and state.get("format") == LEGACY_FORMAT and BEV_KIND in kinds:
         if state.get("version") != 1:
             raise InputError(f"checkpoint {path}: version {state.get('version')!r} unsupported")

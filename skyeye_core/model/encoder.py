@@ -24,6 +24,7 @@ from ..errors import InputError
 from .config import BACKBONES, EncoderConfig, ModelConfig
 from .fusion import FPNNeck, MultiScaleFusion
 from .layers import kaiming_init
+from .torch_file import read_torch_file
 
 __all__ = ["IMAGENET_MEAN", "IMAGENET_STD", "Encoder", "build_encoder", "build_backbone", "load_backbone_weights"]
 
@@ -50,12 +51,7 @@ def load_backbone_weights(features: nn.Sequential, path: str | Path) -> None:
     state dict, or lacks weights the truncated backbone needs.
     """
     path = Path(path)
-    if not path.is_file():
-        raise InputError(f"backbone_weights {path}: file not found")
-    try:
-        state = torch.load(path, map_location="cpu", weights_only=True)
-    except Exception as exc:  # torch raises several types for bad files
-        raise InputError(f"backbone_weights {path}: not a torch state dict ({str(exc).splitlines()[0]})") from None
+    state = read_torch_file(path, "backbone_weights", "a torch state dict")
     if isinstance(state, dict) and "state_dict" in state and isinstance(state["state_dict"], dict):
         state = state["state_dict"]
     if not isinstance(state, dict):
