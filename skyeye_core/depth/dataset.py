@@ -8,7 +8,10 @@ held in memory as uint8 (a 352x96 frame is 100 kB).
 
 from __future__ import annotations
 
+from collections.abc import Iterable
 from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
 
 import cv2
 import numpy as np
@@ -59,7 +62,8 @@ class DepthSamples:
         return int(self.targets.shape[0])
 
     @classmethod
-    def from_extracts(cls, paths, image_wh: tuple[int, int], offsets: tuple[int, ...], progress=None,
+    def from_extracts(cls, paths: Iterable[str | Path], image_wh: tuple[int, int], offsets: tuple[int, ...],
+                      progress: Any = None,
                       labels: bool = False, geometric: str | None = None) -> DepthSamples:
         """Collect every frame whose source frames exist in the same scene.
 

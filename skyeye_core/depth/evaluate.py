@@ -8,6 +8,7 @@ over all pixels pooled, and abs rel / delta<1.25 per distance band. GT pixels co
 from __future__ import annotations
 
 import json
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -52,7 +53,8 @@ def markdown_table(result: dict) -> str:
 
 
 def eval_depth(extract_dir: str | Path, out: str | Path | None = None, min_depth_m: float = 1e-3,
-               max_depth_m: float = 80.0, bands=DEFAULT_BANDS_M, log=print) -> dict:
+               max_depth_m: float = 80.0, bands: tuple[tuple[float, float], ...] = DEFAULT_BANDS_M,
+               log: Callable[[str], object] = print) -> dict:
     """Score ``depth_pred/`` against ``depth_gt/``; writes ``out`` (default DIR/depth_eval.json) and a
     ``.md`` beside it, prints the table, returns the result dict.
 

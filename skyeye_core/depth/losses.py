@@ -9,8 +9,12 @@ the source camera (``T_cami_cam0`` with cam0 = target, DESIGN.md section 4). Sam
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import torch
 import torch.nn.functional as F
+
+from .config import LossConfig
 
 __all__ = [
     "pixel_grid",
@@ -25,7 +29,7 @@ __all__ = [
 _INVALID = 10.0  # photometric error assigned where a warp leaves the source image
 
 
-def pixel_grid(h: int, w: int, device=None, dtype=torch.float32) -> torch.Tensor:
+def pixel_grid(h: int, w: int, device: torch.device | str | None = None, dtype: torch.dtype = torch.float32) -> torch.Tensor:
     """Homogeneous pixel coordinates ``(3, H*W)`` (u, v, 1), row-major."""
     v, u = torch.meshgrid(torch.arange(h, device=device, dtype=dtype), torch.arange(w, device=device, dtype=dtype), indexing="ij")
     return torch.stack([u.reshape(-1), v.reshape(-1), torch.ones(h * w, device=device, dtype=dtype)])
@@ -179,8 +183,8 @@ def ground_plane_loss(depth_m: torch.Tensor, geo_m: torch.Tensor) -> torch.Tenso
     return (torch.log(depth_m[has].clamp_min(1e-3)) - torch.log(geo_m[has])).abs().mean()
 
 
-def depth_loss(sig: dict[int, torch.Tensor], to_depth, target: torch.Tensor, sources: torch.Tensor, K: torch.Tensor,
-               T_src_tgt: torch.Tensor, cfg, *, photo_mask: torch.Tensor | None = None,
+def depth_loss(sig: dict[int, torch.Tensor], to_depth: Callable[[torch.Tensor], torch.Tensor], target: torch.Tensor, sources: torch.Tensor, K: torch.Tensor,
+               T_src_tgt: torch.Tensor, cfg: LossConfig, *, photo_mask: torch.Tensor | None = None,
                geo_depth: torch.Tensor | None = None) -> tuple[torch.Tensor, dict[str, float]]:
     """The multi-scale self-supervised objective.
 

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -33,7 +34,7 @@ def default_checkpoint() -> Path:
     return Path(__file__).resolve().parents[2] / "models" / "depth_lite.pt"
 
 
-def resolve_checkpoint(checkpoint: str | Path | None, log=print) -> Path:
+def resolve_checkpoint(checkpoint: str | Path | None, log: Callable[[str], object] = print) -> Path:
     """``checkpoint``, or the shipped model when None (said so); InputError naming the training command if absent."""
     if checkpoint is None:
         path = default_checkpoint()
@@ -57,7 +58,8 @@ def checkpoint_digest(path: str | Path) -> str:
 
 
 def predict_depth(extract_dir: str | Path, checkpoint: str | Path | None = None, batch_size: int = 8,
-                  overwrite: bool = False, num_threads: int | None = None, progress: bool = True, log=print) -> int:
+                  overwrite: bool = False, num_threads: int | None = None, progress: bool = True,
+                  log: Callable[[str], object] = print) -> int:
     """Predict depth for every frame; returns the number of files written.
 
     ``checkpoint`` None = the shipped ``models/depth_lite.pt``. The network runs at its training size: an extract of

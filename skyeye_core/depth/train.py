@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -79,9 +80,10 @@ def _validate(net, cfg: DepthConfig, val) -> dict:
     return {k: float(np.mean([r[k] for r in rows])) for k in ("abs_rel", "a1")}
 
 
-def train_depth(extracts, profile: str | Path | DepthConfig, out: str | Path, steps: int | None = None,
+def train_depth(extracts: Sequence[str | Path], profile: str | Path | DepthConfig, out: str | Path, steps: int | None = None,
                 val: list | None = None, overwrite: bool = False, num_threads: int | None = None,
-                time_limit_s: float | None = None, progress: bool = True, log=print) -> TrainResult:
+                time_limit_s: float | None = None, progress: bool = True,
+                log: Callable[[str], object] = print) -> TrainResult:
     """Train the depth network on the frames of ``extracts`` and save it to ``out``.
 
     Args:

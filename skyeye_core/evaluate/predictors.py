@@ -10,12 +10,15 @@ from __future__ import annotations
 
 import os
 from pathlib import Path
-from typing import Protocol, runtime_checkable
+from typing import TYPE_CHECKING, Any, Protocol, runtime_checkable
 
 import numpy as np
 
 from ..errors import InputError
 from ..geometry import GridSpec, resize_intrinsics
+
+if TYPE_CHECKING:
+    from ..model.skyeye import SkyEyeNet
 
 __all__ = ["BevPredictor", "TorchBevPredictor", "OnnxBevPredictor", "load_predictor", "prepare_frame"]
 
@@ -52,7 +55,7 @@ class TorchBevPredictor:
         device: torch device string.
     """
 
-    def __init__(self, net, name: str = "model", device: str = "cpu") -> None:
+    def __init__(self, net: SkyEyeNet, name: str = "model", device: str = "cpu") -> None:
         import torch
 
         self._torch = torch
@@ -98,7 +101,7 @@ def _load_net(path: Path):
     return net
 
 
-def load_predictor(model, num_threads: int = 0, name: str | None = None) -> BevPredictor:
+def load_predictor(model: str | os.PathLike | SkyEyeNet | BevPredictor | Any, num_threads: int = 0, name: str | None = None) -> BevPredictor:
     """A predictor from a path (``.onnx`` or a checkpoint), a SkyEyeNet, or an object that already is one.
 
     Raises:

@@ -7,7 +7,9 @@ is scored on exactly the same frames and cells; a frame without FV labels gives 
 from __future__ import annotations
 
 import time
+from collections.abc import Iterable
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -16,12 +18,15 @@ from .bev_metrics import BevMetrics, table1_markdown
 from .ipm import ipm_bev
 from .predictors import load_predictor
 
+if TYPE_CHECKING:
+    from ..data.extract import Extract
+
 __all__ = ["evaluate", "BASELINES", "gt_frames"]
 
 BASELINES = ("ipm",)
 
 
-def gt_frames(ex, command: str = "skyeye evaluate") -> list[int]:
+def gt_frames(ex: Extract, command: str = "skyeye evaluate") -> list[int]:
     """Indices of the frames of extract ``ex`` that have BEV ground truth; InputError naming ``command`` if none."""
     idx = [f.index for f in ex.frames if f.has.get("bev_gt", False) and ex.path("bev_gt", f.index).is_file()]
     if not idx:
@@ -30,7 +35,7 @@ def gt_frames(ex, command: str = "skyeye evaluate") -> list[int]:
     return idx
 
 
-def evaluate(model, extract_dirs, baseline: str | None = None, *, every: int = 1, max_frames: int | None = None,
+def evaluate(model: Any, extract_dirs: str | Path | Extract | Iterable[str | Path | Extract], baseline: str | None = None, *, every: int = 1, max_frames: int | None = None,
              num_threads: int = 0, progress: bool = False, name: str | None = None,
              command: str = "skyeye evaluate") -> dict:
     """Score ``model`` on the BEV GT of ``extract_dirs``.

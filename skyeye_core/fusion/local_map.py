@@ -49,7 +49,8 @@ class MapView:
         cell_m: cell edge, metres.
     """
 
-    def __init__(self, classes, confidence, origin_xy_m, ground_z_m, cell_m) -> None:
+    def __init__(self, classes: np.ndarray, confidence: np.ndarray, origin_xy_m: tuple[float, float],
+                 ground_z_m: float, cell_m: float) -> None:
         self.classes, self.confidence = classes, confidence
         self.origin_xy_m, self.ground_z_m, self.cell_m = origin_xy_m, float(ground_z_m), float(cell_m)
 
@@ -128,7 +129,7 @@ class LocalMap:
         self.frames = 0
         self.started = False
 
-    def recentre(self, centre_xy_m) -> None:
+    def recentre(self, centre_xy_m: tuple[float, float] | np.ndarray) -> None:
         """Move the window by whole cells so that ``centre_xy_m`` (odom) is in its central cell."""
         ox, oy = self.window.origin_for(centre_xy_m)
         if not self.started:
@@ -242,7 +243,7 @@ class LocalMap:
             cl, cf = cl.copy(), cf.copy()
         return MapView(cl, cf, self.window.origin_xy_m, self.ground_z_m, self.window.cell_m)
 
-    def evidence_at(self, xy_m) -> np.ndarray:
+    def evidence_at(self, xy_m: tuple[float, float] | np.ndarray) -> np.ndarray:
         """(C,) evidence of the cell containing odom point ``xy_m`` (zeros outside the window)."""
         gx, gy, inside = self.window.cell_of_xy(np.asarray(xy_m, dtype=np.float64).reshape(1, 2))
         if not inside[0]:

@@ -89,7 +89,7 @@ class RollingWindow:
         """Odom (x, y) of the window's lower-left cell corner (the OccupancyGrid origin)."""
         return (self.ox * self.cell_m, self.oy * self.cell_m)
 
-    def origin_for(self, centre_xy_m) -> tuple[int, int]:
+    def origin_for(self, centre_xy_m: tuple[float, float] | np.ndarray) -> tuple[int, int]:
         """Window origin ``(ox, oy)`` that puts ``centre_xy_m`` in the window's central cell."""
         gx = math.floor(float(centre_xy_m[0]) / self.cell_m)
         gy = math.floor(float(centre_xy_m[1]) / self.cell_m)

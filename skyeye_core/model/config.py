@@ -14,6 +14,8 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import numpy as np
+
 from ..config import ConfigError, config_from_dict, config_to_dict, read_profile_yaml
 from ..geometry.camera import make_K
 from ..geometry.grid import NAMED_GRIDS, GridSpec
@@ -240,7 +242,7 @@ def load_profile(name_or_path: str | Path) -> ModelConfig:
     return profile_from_dict(data, where)
 
 
-def default_intrinsics(image_wh: tuple[int, int]):
+def default_intrinsics(image_wh: tuple[int, int]) -> np.ndarray:
     """A KITTI-360-like pinhole (3, 3) for an image of ``image_wh`` (W, H): fx = fy = 0.392 W,
     principal point at the image centre. Used for example inputs, BN calibration and benchmarks."""
     w, h = image_wh

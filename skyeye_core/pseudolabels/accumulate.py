@@ -45,7 +45,7 @@ class FrameCloud:
 
 
 def voxel_downsample(
-    points: np.ndarray, bev_ids: np.ndarray, voxel_m, counts: np.ndarray | None = None
+    points: np.ndarray, bev_ids: np.ndarray, voxel_m: float | tuple[float, float, float], counts: np.ndarray | None = None
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """One point per occupied (voxel, class): the first point of each, with summed counts.
 
@@ -80,7 +80,7 @@ def frame_cloud(
     depth_m: np.ndarray,
     K: np.ndarray,
     *,
-    voxel_m,
+    voxel_m: float | tuple[float, float, float],
     min_depth_m: float = 0.1,
     max_depth_m: float = 40.0,
     pixel_stride: int = 1,

@@ -26,6 +26,7 @@ from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 from multiprocessing import get_context
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -326,7 +327,8 @@ def _report(results, missing, n_labelled, n_targets_all, shard, params, ex, dept
     return report
 
 
-def pseudolabel(extract_dir, depth: str | None = None, config=None, workers: int = 1, shard=None, **kwargs) -> dict:
+def pseudolabel(extract_dir: str | Path, depth: str | None = None, config: PseudolabelConfig | str | Path | None = None,
+                workers: int = 1, shard: tuple[int, int] | str | None = None, **kwargs: Any) -> dict:
     """Pseudolabels for every labelled frame of an extract; returns the report (see :func:`run_pseudolabel`)."""
     return run_pseudolabel(extract_dir, depth=depth, config=config, workers=workers, shard=shard, **kwargs)
 
