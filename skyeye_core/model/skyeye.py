@@ -29,7 +29,7 @@ from .fv_head import FvHead
 from .lifting import DepthHead, VoxelLifting, VoxelRefine
 from .sampling import scale_intrinsics_t
 
-__all__ = ["SkyEyeOutput", "Lifted", "SkyEyeNet", "HEADS", "calibrate_batchnorm"]
+__all__ = ["SkyEyeOutput", "Lifted", "SkyEyeNet", "HEADS", "calibrate_batchnorm", "recalibrate_batchnorm"]
 
 HEADS = ("fv", "bev")
 
@@ -153,14 +153,35 @@ def calibrate_batchnorm(net: SkyEyeNet, image: torch.Tensor, K: torch.Tensor) ->
     degenerate ties. Calibrating gives an untrained but well-conditioned network for export
     and timing (``skyeye export --random-init``). Weights are untouched; returns ``net`` in eval mode.
     """
+    return recalibrate_batchnorm(net, [(image, K)])
+
+
+@torch.no_grad()
+def recalibrate_batchnorm(net: SkyEyeNet, batches) -> SkyEyeNet:
+    """Replace every BatchNorm's running statistics by their plain average over ``batches`` ("precise BN").
+
+    Args:
+        net: the network (weights untouched).
+        batches: iterable of ``(image (B, 3, H, W) in [0, 1], K (B, 3, 3))`` train-mode passes, B >= 2.
+    Returns:
+        ``net`` in eval mode.
+
+    Why training needs it: torchvision's MobileNetV3 BatchNorms use momentum 0.01, so after a few hundred steps from
+    random weights the running statistics still carry the huge activations of the first steps. In eval mode (export,
+    evaluation) the encoder's features then shrink to nearly the same vector for every image: measured on a
+    500-step lite run, the mean feature difference between two frames was 0.015 in eval mode against 1.19 in train
+    mode, and the BEV head predicted one class everywhere. Averaging the statistics of the final weights over a few
+    dozen training images fixes eval mode without touching the weights.
+    """
     norms = [m for m in net.modules() if isinstance(m, nn.modules.batchnorm._BatchNorm)]
     momenta = [m.momentum for m in norms]
     for m in norms:
         m.reset_running_stats()
-        m.momentum = None  # cumulative average over the calibration pass
+        m.momentum = None  # cumulative average over all passes
     net.train()
     try:
-        net(image, K, heads=HEADS)
+        for image, K in batches:
+            net(image, K, heads=HEADS)
     finally:
         for m, mom in zip(norms, momenta):
             m.momentum = mom

@@ -264,6 +264,10 @@ def _train(extracts, stage, model_cfg, cfg: TrainConfig, run: Path, init, labels
         final_loss = sum(losses) / len(losses)
     if done_steps or state is None:
         snapshot(step, last_loss if done_steps else math.nan, step >= total)
+        if rt.main and step >= total:  # precise BN + logit adjustment (skyeye_core/train/precise_bn.py)
+            from .precise_bn import finalise_run
+
+            finalise_run(last, [str(d) for d in extracts], stage)
     wall = time.perf_counter() - t_start
     samples = done_steps * cfg.batch_size * rt.world
     return {"run": str(run), "last": str(last), "steps": done_steps, "samples": samples, "wall_s": wall,
