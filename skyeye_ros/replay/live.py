@@ -160,6 +160,12 @@ def play_through_node(reader, inp: ReplayInputs, grid, model: str | Path, params
         args += ["--params-file", str(params_file)]
     args += ["-p", f"model:={Path(model).resolve()}", "-p", f"image_transport:={'compressed' if inp.compressed else 'raw'}",
              "-p", f"num_threads:={int(num_threads)}", "-r", f"__ns:={ns}"]
+    # A recording is played losslessly: the node's camera subscriptions are made reliable (its default is
+    # best-effort, which may lose fragments of large images even on localhost), so every frame the replay counts as
+    # dropped is one the node itself skipped because it was still busy.
+    img_name = f"{ns}/image/compressed" if inp.compressed else f"{ns}/image"
+    for topic in (img_name, f"{ns}/camera_info"):
+        args += ["-p", f"qos_overrides.{topic}.subscription.reliability:=reliable"]
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
                PYTHONUNBUFFERED="1", RCUTILS_LOGGING_BUFFERED_STREAM="0")
     log_file = Path(tempfile.mkstemp(prefix="skyeye_replay_node_", suffix=".log")[1])

@@ -28,7 +28,10 @@ def _outputs(bag) -> dict:
 
 
 def test_through_node_gives_one_output_per_frame_identical_to_offline(tiny_bag, known_lite_model, tmp_path):
-    node = replay(tiny_bag, known_lite_model, tmp_path / "node", through_node=True, rate=0.5, node_timeout_s=60,
+    # 0.05x = one frame every 2 s: the node keeps up even on a loaded 2-core box (at 0.5x and 0.2x one of the four
+    # frames was measured to be dropped on this machine on 2026-12-16, i.e. the node was still busy; that case is
+    # counted, not lost, and is what --through-node reports as "dropped").
+    node = replay(tiny_bag, known_lite_model, tmp_path / "node", through_node=True, rate=0.05, node_timeout_s=60,
                   num_threads=1, video="none", **QUIET)
     r = node.metrics["replay"]
     assert r["through_node"] and r["published"] == 4 and r["dropped"] == 0
