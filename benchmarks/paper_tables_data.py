@@ -5,12 +5,10 @@ from __future__ import annotations
 import os
 import re
 import shutil
-import subprocess
-import sys
-import time
 from pathlib import Path
 
-REPO = Path(__file__).resolve().parents[1]
+from _common import skyeye  # benchmarks/ is on sys.path (run as a script)
+
 VIEW_LINKS = ("rgb", "fv_semantic")  # what the no-GT view shares with the original extract
 VIEW_COPIES = ("manifest.json", "frames.jsonl", "windows.json")
 
@@ -58,14 +56,6 @@ def make_nogt_view(src: Path, dst: Path) -> Path:
     return dst
 
 
-def skyeye_cli(*args: str) -> float:
-    cmd = [sys.executable, "-m", "skyeye_ros.cli", *args]
-    print("$ skyeye " + " ".join(args), flush=True)
-    t = time.perf_counter()
-    subprocess.run(cmd, check=True, cwd=REPO)
-    return time.perf_counter() - t
-
-
 def make_pseudolabels(a, views: list[Path], gt_dirs: list[str]) -> dict:
     """``skyeye pseudolabel`` on every no-GT view (resumes), then their quality against the BEV GT (report only)."""
     from skyeye_core.data.extract import Extract
@@ -77,10 +67,10 @@ def make_pseudolabels(a, views: list[Path], gt_dirs: list[str]) -> dict:
         if a.plabel_depth != "geometric":
             args = ["predict-depth", str(v), "--checkpoint", a.depth_checkpoint, "--threads", str(a.threads), "--no-progress"]
             info["commands"].append("skyeye " + " ".join(args))
-            info["wall_s"] += skyeye_cli(*args)
+            info["wall_s"] += skyeye(*args)
         args = ["pseudolabel", str(v), "--depth", a.plabel_depth, "--workers", str(a.workers), "--quiet"]
         info["commands"].append("skyeye " + " ".join(args))
-        info["wall_s"] += skyeye_cli(*args)
+        info["wall_s"] += skyeye(*args)
     m = BevMetrics()
     for v, g in zip(views, gt_dirs):
         exv, exg = Extract(v), Extract(g)
