@@ -1,10 +1,10 @@
-"""Precise BatchNorm statistics for a finished run (see :func:`skyeye_core.model.skyeye.recalibrate_batchnorm`).
+"""The end of a completed run: precise BatchNorm statistics and logit adjustment (:func:`finalise_run`).
 
-``recalibrate_run_checkpoint(ckpt, extract_dirs)`` re-estimates every BatchNorm's running statistics of a checkpoint
-from ``num_images`` training images spread evenly over the extracts (no augmentation, no labels needed), writes the
-checkpoint back atomically with ``extra["bn_recalibrated"] = {"images": N, "batch_size": B}``, and leaves the
-weights, optimizer and RNG state untouched (so ``--resume`` still continues bit-exactly from the same weights;
-the statistics are recomputed again at the end). The trainer calls it when a run completes.
+``finalise_run(ckpt, extract_dirs, stage)`` re-estimates every BatchNorm's running statistics of a checkpoint from
+``num_images`` training images spread evenly over the extracts (no augmentation, no labels needed; see
+:func:`skyeye_core.model.skyeye.recalibrate_batchnorm`), adjusts the BEV classifier once for the class-weighted
+loss, and writes the checkpoint back atomically. Optimizer and RNG state are untouched. The trainer calls it when a
+run completes.
 """
 
 from __future__ import annotations
@@ -18,7 +18,7 @@ from ..data.extract import Extract
 from ..model.checkpoint import load_checkpoint, save_checkpoint
 from ..model.skyeye import recalibrate_batchnorm
 
-__all__ = ["calibration_batches", "recalibrate_run_checkpoint", "finalise_run"]
+__all__ = ["calibration_batches", "finalise_run"]
 
 
 def calibration_batches(extract_dirs, image_wh: tuple[int, int], num_images: int = 64, batch_size: int = 4):
@@ -49,15 +49,6 @@ def calibration_batches(extract_dirs, image_wh: tuple[int, int], num_images: int
             break
         img = torch.from_numpy(np.stack([c[0] for c in chunk])).permute(0, 3, 1, 2).float() / 255.0
         yield img, torch.from_numpy(np.stack([c[1] for c in chunk]).astype(np.float32))
-
-
-def recalibrate_run_checkpoint(ckpt: str | Path, extract_dirs, num_images: int = 64, batch_size: int = 4) -> Path:
-    """Recompute the BatchNorm statistics of ``ckpt`` from training images and write it back (atomic)."""
-    net, extra = load_checkpoint(ckpt)
-    recalibrate_batchnorm(net, calibration_batches(extract_dirs, net.cfg.image_wh, num_images, batch_size))
-    extra = dict(extra)
-    extra["bn_recalibrated"] = {"images": int(num_images), "batch_size": int(batch_size)}
-    return save_checkpoint(ckpt, net, extra)
 
 
 def finalise_run(ckpt: str | Path, extract_dirs, stage: str, num_images: int = 64, batch_size: int = 4) -> Path:
