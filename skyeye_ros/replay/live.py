@@ -161,10 +161,9 @@ def play_through_node(reader, inp: ReplayInputs, grid, model: str | Path, params
     args += ["-p", f"model:={Path(model).resolve()}", "-p", f"image_transport:={'compressed' if inp.compressed else 'raw'}",
              "-p", f"num_threads:={int(num_threads)}", "-r", f"__ns:={ns}"]
     # A recording is played losslessly: the node's camera subscriptions are made reliable (its default is
-    # best-effort, which may lose fragments of large images even on localhost), so every frame the replay counts as
-    # dropped is one the node itself skipped because it was still busy.
-    img_name = f"{ns}/image/compressed" if inp.compressed else f"{ns}/image"
-    for topic in (img_name, f"{ns}/camera_info"):
+    # best-effort, which may lose fragments of large images even on localhost).
+    img_topic = f"{ns}/image/compressed" if inp.compressed else f"{ns}/image"
+    for topic in (img_topic, f"{ns}/camera_info"):
         args += ["-p", f"qos_overrides.{topic}.subscription.reliability:=reliable"]
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
                PYTHONUNBUFFERED="1", RCUTILS_LOGGING_BUFFERED_STREAM="0")
@@ -181,7 +180,6 @@ def play_through_node(reader, inp: ReplayInputs, grid, model: str | Path, params
         node = Node("skyeye_replay_player", namespace=ns, context=ctx)
         qos_in = QoSProfile(depth=5, reliability=ReliabilityPolicy.RELIABLE)
         img_type = CompressedImage if inp.compressed else Image
-        img_topic = f"{ns}/image/compressed" if inp.compressed else f"{ns}/image"
         pub_img = node.create_publisher(img_type, img_topic, qos_in)
         pub_info = node.create_publisher(CameraInfo, f"{ns}/camera_info", qos_in)
         rec = _Recorder()
