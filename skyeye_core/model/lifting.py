@@ -145,18 +145,19 @@ class VoxelLifting(nn.Module):
         p = self.centres.to(K_feat.dtype).expand(K_feat.shape[0], -1, -1)
         if R_cam_grid is not None:
             p = p @ R_cam_grid.to(K_feat.dtype).transpose(1, 2)
-        uvw = p @ K_feat.transpose(1, 2)  # (B, N, 3)
-        z = p[..., 2]
-        front = z > _EPS_Z
-        zs = torch.where(front, z, torch.ones_like(z))
-        u = uvw[..., 0] / zs
-        v = uvw[..., 1] / zs
+        x, y, z = p.unbind(-1)  # (B, N) each
+        front, inv_z = _inverse_depth(z)
+        K = K_feat
+        # The separable path's formula (elementwise, no matmul), plus the skew term it ignores
+        # (adding 0 * y/z leaves u bit-identical when K[0, 1] = 0): see _pixel_coord.
+        u = _pixel_coord(K[:, 0, 0:1], x, inv_z, K[:, 0, 2:3]) + K[:, 0, 1:2] * (y * inv_z)
+        v = _pixel_coord(K[:, 1, 1:2], y, inv_z, K[:, 1, 2:3])
         hf, wf = feat_hw
-        inside = front & (u >= -0.5) & (u < wf - 0.5) & (v >= -0.5) & (v < hf - 0.5)
+        inside = front & _inside_pixels(u, wf) & _inside_pixels(v, hf)
         g = self.grid
         if self.geometry.depth_bin_indexing == "metric":
             k_unit = (z - g.z_min_m) / (g.z_max_m - g.z_min_m) * 2.0 - 1.0
-            inside = inside & (z >= g.z_min_m) & (z <= g.z_max_m)
+            inside = inside & _inside_depth_range(z, g)
         else:  # the official code: metric z divided by (bins - 1)
             k_unit = 2.0 * z / (self.depth_bins - 1) - 1.0
         uv_unit = torch.stack([pixel_to_unit(u, wf), pixel_to_unit(v, hf)], dim=-1).clamp(-3.0, 3.0)
@@ -200,17 +201,19 @@ class VoxelLifting(nn.Module):
         nz, ny, nx = self.grid.voxel_shape_zyx
         dt = feat.dtype
         z = self.z_c.to(dt)
-        front = z > _EPS_Z
-        inv_z = torch.where(front, 1.0 / torch.where(front, z, torch.ones_like(z)), torch.zeros_like(z))  # (Z,)
+        front, inv_z = _inverse_depth(z)  # (Z,)
         fx, cx = K_feat[:, 0, 0].to(dt), K_feat[:, 0, 2].to(dt)
         fy, cy = K_feat[:, 1, 1].to(dt), K_feat[:, 1, 2].to(dt)
-        u = fx.view(b, 1, 1) * (inv_z.view(1, nz, 1) * self.x_c.to(dt).view(1, 1, nx)) + cx.view(b, 1, 1)  # (B,Z,X)
-        v = fy.view(b, 1, 1) * (inv_z.view(1, nz, 1) * self.y_c.to(dt).view(1, 1, ny)) + cy.view(b, 1, 1)  # (B,Z,Y)
-        w_u = _tent_weights(u, wf) * ((u >= -0.5) & (u < wf - 0.5)).to(dt).unsqueeze(-1)  # (B, Z, X, Wf)
-        w_v = _tent_weights(v, hf) * ((v >= -0.5) & (v < hf - 0.5)).to(dt).unsqueeze(-1)  # (B, Z, Y, Hf)
+        # Same expression, same operand order as project(): the inside masks agree bit for bit.
+        u = _pixel_coord(fx.view(b, 1, 1), self.x_c.to(dt).view(1, 1, nx), inv_z.view(1, nz, 1),
+                         cx.view(b, 1, 1))  # (B, Z, X)
+        v = _pixel_coord(fy.view(b, 1, 1), self.y_c.to(dt).view(1, 1, ny), inv_z.view(1, nz, 1),
+                         cy.view(b, 1, 1))  # (B, Z, Y)
+        w_u = _tent_weights(u, wf) * _inside_pixels(u, wf).to(dt).unsqueeze(-1)  # (B, Z, X, Wf)
+        w_v = _tent_weights(v, hf) * _inside_pixels(v, hf).to(dt).unsqueeze(-1)  # (B, Z, Y, Hf)
         zmask = front
         if self.geometry.depth_bin_indexing == "metric":
-            zmask = zmask & (z >= self.grid.z_min_m) & (z <= self.grid.z_max_m)
+            zmask = zmask & _inside_depth_range(z, self.grid)
         w_v = w_v * zmask.to(dt).view(1, nz, 1, 1)
         # Broadcast matmuls, no reshapes of the (dynamic) feature size: they export to ONNX MatMul
         # (Einsum is slow in ONNX Runtime) without shape guards.
@@ -224,6 +227,37 @@ class VoxelLifting(nn.Module):
         per_slice = F.conv2d(depth_probs, self.slice_weights.to(dt)[:, :, None, None])  # (B, Z, Hf, Wf)
         prob = w_v @ per_slice @ w_u_t  # (B, Z, Y, X)
         return f * prob.unsqueeze(1)
+
+
+def _inverse_depth(z: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """``(front, inv_z)`` of depths ``z (...)``: ``front = z > _EPS_Z``, ``inv_z = 1 / z`` there, else 0."""
+    front = z > _EPS_Z
+    inv_z = torch.where(front, 1.0 / torch.where(front, z, torch.ones_like(z)), torch.zeros_like(z))
+    return front, inv_z
+
+
+def _pixel_coord(focal: torch.Tensor, offset_m: torch.Tensor, inv_z: torch.Tensor,
+                 centre: torch.Tensor) -> torch.Tensor:
+    """The one projection formula of every sampler path: ``focal * (offset_m * inv_z) + centre``.
+
+    Elementwise multiplies and adds only (each IEEE-rounded the same way on every CPU and ISA),
+    never a matrix product, whose BLAS/oneDNN kernel may accumulate in another order or with FMA.
+    Both paths call this with the same operands, so the inside test below sees the same bits.
+    """
+    return focal * (offset_m * inv_z) + centre
+
+
+def _inside_pixels(coord: torch.Tensor, n: int) -> torch.Tensor:
+    """The one inside rule (half-pixel, half-open): ``-0.5 <= coord < n - 0.5`` for an axis of n pixels.
+
+    A coordinate exactly on the lower edge is inside, one exactly on the upper edge is outside.
+    """
+    return (coord >= -0.5) & (coord < n - 0.5)
+
+
+def _inside_depth_range(z: torch.Tensor, grid: GridSpec) -> torch.Tensor:
+    """Metric depth-bin indexing: ``z_min <= z <= z_max`` (closed) reads the bins."""
+    return (z >= grid.z_min_m) & (z <= grid.z_max_m)
 
 
 def _tent_weights(coord: torch.Tensor, n: int) -> torch.Tensor:
