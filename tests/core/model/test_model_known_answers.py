@@ -22,6 +22,17 @@ def _K_t(K: np.ndarray) -> torch.Tensor:
     return torch.tensor(K, dtype=torch.float32)[None]
 
 
+def _edge_margin_px(K: np.ndarray, hf: int, wf: int, centres: np.ndarray | None = None) -> float:
+    """Smallest distance (float64 feature pixels) from a voxel centre's projection to an edge of the
+    inside rule ``[-0.5, W - 0.5) x [-0.5, H - 0.5)``. A known answer needs this well above float32
+    rounding (~1e-6 px here), or the last bit of a CPU kernel decides it (docs/conventions.md)."""
+    if centres is None:
+        centres = voxel_centres_tensor(TINY).numpy().reshape(-1, 3)
+    uv, _ = project(K, centres.astype(np.float64))
+    return float(min(np.abs(uv[:, 0] + 0.5).min(), np.abs(uv[:, 0] - (wf - 0.5)).min(),
+                     np.abs(uv[:, 1] + 0.5).min(), np.abs(uv[:, 1] - (hf - 0.5)).min()))
+
+
 def test_scale_intrinsics_t_matches_numpy():
     K = make_K(552.5, 564.3, 682.0, 243.9)
     ours = scale_intrinsics_t(torch.tensor(K)[None], 0.125, 0.25)[0].numpy()
@@ -44,6 +55,7 @@ def test_one_hot_depth_and_constant_feature_lift_into_expected_voxels(sampler):
     in_bin = np.floor((z - TINY.z_min_m) / TINY.voxel_m) == k_bin
     expected = (inside & in_bin).reshape(TINY.voxel_shape_zyx)
     assert expected.sum() > 4  # the test sees something
+    assert _edge_margin_px(K_feat, hf, wf, centres[in_bin]) > 0.05  # no voxel of the bin on an edge
     for c, value in enumerate((1.0, 2.0, 3.0)):
         np.testing.assert_allclose(V[0, c].numpy(), value * expected, atol=1e-6)
 
@@ -142,7 +154,9 @@ def test_lifting_paths_agree(indexing):
     hf, wf = 6, 10
     feat = torch.randn(2, 3, hf, wf)
     probs = torch.softmax(torch.randn(2, 7, hf, wf), dim=1)  # 7 bins: not aligned with the 10 slices
-    K = torch.tensor(np.stack([make_K(5.0, 4.0, 4.2, 2.7), make_K(6.0, 6.0, 5.0, 3.1)]), dtype=torch.float32)
+    Ks = [make_K(5.0, 4.0, 4.2, 2.7), make_K(6.0, 6.0, 5.0, 3.2)]
+    assert min(_edge_margin_px(k, hf, wf) for k in Ks) > 0.05  # off every edge: see the test below
+    K = torch.tensor(np.stack(Ks), dtype=torch.float32)
     geo = GeometryConfig(depth_bin_indexing=indexing)
     grid_path = VoxelLifting(TINY, 7, geo)(feat, probs, K)
     separable = VoxelLifting(TINY, 7, geo, sampler="separable")(feat, probs, K)
@@ -151,6 +165,43 @@ def test_lifting_paths_agree(indexing):
     torch.testing.assert_close(separable, grid_path, atol=1e-5, rtol=1e-5)
     if indexing == "metric":  # the official mode zero-pads u, v in the 3-D path; only its k axis matters
         torch.testing.assert_close(general, grid_path, atol=1e-5, rtol=1e-5)
+
+
+@pytest.mark.parametrize("indexing", ["metric", "official"])
+def test_lifting_paths_agree_on_a_rounding_dependent_edge(indexing):
+    """Regression (issue 20): with fy = 6, cy = 3.1 the top row of slice 2 (y = -1.5 m, z = 2.5 m) projects
+    to v = -0.5 exactly in real numbers, so float32 rounding alone decides inside/outside. Both paths
+    compute v with the same expression and apply the same rule, so they agree on any CPU (the 3-D path,
+    a different sampler, is compared off the edges above)."""
+    torch.manual_seed(3)
+    hf, wf = 6, 10
+    K_np = make_K(6.0, 6.0, 5.0, 3.1)
+    assert _edge_margin_px(K_np, hf, wf) < 1e-9  # this test does sit on the edge, on purpose
+    feat = torch.randn(1, 3, hf, wf)
+    probs = torch.softmax(torch.randn(1, 7, hf, wf), dim=1)
+    geo = GeometryConfig(depth_bin_indexing=indexing)
+    grid_path = VoxelLifting(TINY, 7, geo)(feat, probs, _K_t(K_np))
+    separable = VoxelLifting(TINY, 7, geo, sampler="separable")(feat, probs, _K_t(K_np))
+    torch.testing.assert_close(separable, grid_path, atol=1e-5, rtol=1e-5)
+
+
+@pytest.mark.parametrize("path", ["grid_sample", "separable", "general"])
+def test_inside_rule_on_exact_pixel_edges(path):
+    """The half-pixel rule on exactly representable edges: ``-0.5 <= u < W - 0.5`` (lower edge in,
+    upper edge out), the same in every sampler path. Slice 0 (z = 0.5 m, 1/z = 2) with fx = fy = 1,
+    cx = 6.5, cy = 2.5: u = 2x + 6.5 in {-0.5, 1.5, ..., 13.5}, v = 2y + 2.5 in {-0.5, 1.5, 3.5, 5.5},
+    every step exact in float32."""
+    hf, wf = 6, 14
+    K = _K_t(make_K(1.0, 1.0, 6.5, 2.5))
+    feat = torch.ones(1, 1, hf, wf)
+    probs = torch.zeros(1, TINY.num_z, hf, wf)
+    probs[:, 0] = 1.0  # metric bins = slices: slice 0 reads bin 0 with weight 1
+    R = torch.eye(3)[None] if path == "general" else None
+    V = VoxelLifting(TINY, TINY.num_z, sampler="separable" if path == "separable" else "grid_sample")(
+        feat, probs, K, R_cam_grid=R)[0, 0, 0]  # (Y, X) of slice 0
+    expected = torch.zeros(TINY.num_y, TINY.num_x)
+    expected[:3, :7] = 1.0  # v = 5.5 (row 3) and u = 13.5 (column 7) are on the upper edges: outside
+    torch.testing.assert_close(V, expected, atol=1e-6, rtol=0)
 
 
 def test_lit_voxel_warped_forward_renders_where_the_moved_point_projects():
