@@ -15,6 +15,10 @@ Layout::
 
 ``NNNNNN`` is the zero-padded frame index. Frames are in temporal order; ``scene`` ids are
 increasing.
+
+Reading a frame file that is missing (although ``frames.jsonl`` lists it), truncated or corrupt raises one
+:class:`InputError` naming the file and what was expected (:mod:`.files`), so every command stops on it the same
+way instead of skipping the frame.
 """
 
 from __future__ import annotations
@@ -51,6 +55,7 @@ KINDS: dict[str, tuple[str, str]] = {
     "pseudolabels": ("pseudolabels", ".png"),
 }
 _ALIASES = {"pseudolabel": "pseudolabels"}
+_EXTRACTED = ("rgb", "fv_semantic", "depth_gt", "bev_gt")  # listed in frames.jsonl "has"; the others by file
 
 
 def frame_filename(kind: str, index: int) -> str:
@@ -200,9 +205,28 @@ class Extract:
             raise ValueError(f"unknown extract file kind {kind!r}; expected one of {sorted(KINDS)}")
         return self.root / frame_filename(k, i)
 
+    def listed(self, kind: str, i: int) -> bool:
+        """Frame ``i`` has a file of ``kind``: ``frames.jsonl``'s ``has`` for the kinds skyeye extract writes (rgb,
+        fv_semantic, depth_gt, bev_gt) when that kind's directory exists (a view of an extract without, e.g.,
+        ``bev_gt/`` has none), the file itself for the later kinds (depth_pred, pseudolabels).
+
+        A listed file that is missing is an error when it is read (:meth:`rgb`, :meth:`bev_gt`, ...), never a
+        frame silently left out."""
+        k = _ALIASES.get(kind, kind)
+        if not 0 <= int(i) < len(self.frames):
+            return False
+        if k in _EXTRACTED:
+            return bool(self.frames[int(i)].has.get(k, k == "rgb")) and (self.root / KINDS[k][0]).is_dir()
+        return self.path(k, i).is_file()
+
     def _opt(self, kind: str, i: int) -> Path | None:
+        """Path of an optional frame file, None when the frame has none; InputError when it is listed but missing."""
         p = self.path(kind, i)
-        return p if p.is_file() else None
+        if p.is_file():
+            return p
+        if self.listed(kind, i):
+            raise InputError(f"{p}: missing; {self.root / 'frames.jsonl'} lists a {kind} file for frame {int(i)}")
+        return None
 
     def rgb(self, i: int) -> np.ndarray:
         """(H, W, 3) uint8 RGB."""

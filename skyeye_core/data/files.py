@@ -19,6 +19,7 @@ import cv2
 import numpy as np
 
 from ..atomic import atomic_write_bytes, atomic_write_json
+from ..errors import InputError
 
 __all__ = [
     "atomic_write_bytes",
@@ -59,11 +60,25 @@ def _encode_png(arr: np.ndarray, level: int, content: str) -> bytes:
     return buf.tobytes()
 
 
-def _read(path: Path, flags: int) -> np.ndarray:
-    data = np.fromfile(str(path), dtype=np.uint8)
-    img = cv2.imdecode(data, flags) if data.size else None
+_PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
+_PNG_END = b"\x00\x00\x00\x00IEND\xaeB`\x82"  # the IEND chunk every complete PNG ends with
+
+
+def _read(path: Path, flags: int, what: str) -> np.ndarray:
+    """Decoded PNG; InputError naming the file and ``what`` was expected when it is missing, truncated or corrupt."""
+    try:
+        data = np.fromfile(str(path), dtype=np.uint8)
+    except FileNotFoundError:
+        raise InputError(f"{path}: missing; expected {what}") from None
+    except OSError as exc:
+        raise InputError(f"{path}: cannot be read ({exc.strerror or exc}); expected {what}") from None
+    if data[:8].tobytes() != _PNG_SIGNATURE:
+        raise InputError(f"{path}: not a PNG ({data.size} bytes, no PNG signature); expected {what}")
+    if data[-12:].tobytes() != _PNG_END:  # checked first: OpenCV would log its own lines about a cut-off buffer
+        raise InputError(f"{path}: truncated PNG ({data.size} bytes, no IEND chunk at the end); expected {what}")
+    img = cv2.imdecode(data, flags)
     if img is None:
-        raise OSError(f"{path}: not a readable PNG")
+        raise InputError(f"{path}: corrupt PNG ({data.size} bytes, cannot be decoded); expected {what}")
     return img
 
 
@@ -75,8 +90,8 @@ def write_rgb_png(path: Path, rgb: np.ndarray, level: int = 1) -> None:
 
 
 def read_rgb_png(path: Path) -> np.ndarray:
-    """PNG -> RGB (H, W, 3) uint8."""
-    return np.ascontiguousarray(_read(path, cv2.IMREAD_COLOR)[:, :, ::-1])
+    """PNG -> RGB (H, W, 3) uint8; InputError naming the file when it is missing or unreadable."""
+    return np.ascontiguousarray(_read(path, cv2.IMREAD_COLOR, "an RGB PNG")[:, :, ::-1])
 
 
 def write_label_png(path: Path, labels: np.ndarray, level: int = 1) -> None:
@@ -87,10 +102,10 @@ def write_label_png(path: Path, labels: np.ndarray, level: int = 1) -> None:
 
 
 def read_label_png(path: Path) -> np.ndarray:
-    """8-bit PNG -> (H, W) uint8."""
-    img = _read(path, cv2.IMREAD_UNCHANGED)
+    """8-bit PNG -> (H, W) uint8; InputError naming the file when it is missing, unreadable or not one 8-bit channel."""
+    img = _read(path, cv2.IMREAD_UNCHANGED, "a single-channel 8-bit PNG of class ids")
     if img.ndim != 2 or img.dtype != np.uint8:
-        raise OSError(f"{path}: expected a single-channel 8-bit PNG, got {img.shape} {img.dtype}")
+        raise InputError(f"{path}: expected a single-channel 8-bit PNG, got {img.shape} {img.dtype}")
     return img
 
 
@@ -111,10 +126,10 @@ def write_depth_png(path: Path, depth_m: np.ndarray, level: int = 1) -> None:
 
 
 def read_depth_png(path: Path) -> np.ndarray:
-    """16-bit PNG of millimetres -> (H, W) float32 metres (0 = none)."""
-    img = _read(path, cv2.IMREAD_UNCHANGED)
+    """16-bit PNG of millimetres -> (H, W) float32 metres (0 = none); InputError when missing or unreadable."""
+    img = _read(path, cv2.IMREAD_UNCHANGED, "a single-channel 16-bit PNG of depth in millimetres")
     if img.ndim != 2 or img.dtype != np.uint16:
-        raise OSError(f"{path}: expected a single-channel 16-bit PNG, got {img.shape} {img.dtype}")
+        raise InputError(f"{path}: expected a single-channel 16-bit PNG, got {img.shape} {img.dtype}")
     return img.astype(np.float32) / 1000.0
 
 
@@ -126,5 +141,14 @@ def write_depth_npy(path: Path, depth_m: np.ndarray) -> None:
 
 
 def read_depth_npy(path: Path) -> np.ndarray:
-    """``.npy`` depth -> (H, W) float32 metres."""
-    return np.load(str(path), allow_pickle=False).astype(np.float32)
+    """``.npy`` depth -> (H, W) float32 metres; InputError naming the file when missing, truncated or not 2-D."""
+    what = "an (H, W) float .npy of depth in metres (skyeye predict-depth)"
+    try:
+        arr = np.load(str(path), allow_pickle=False)
+    except FileNotFoundError:
+        raise InputError(f"{path}: missing; expected {what}") from None
+    except (ValueError, EOFError, OSError) as exc:  # numpy reports a cut-off file as ValueError("EOF: ...")
+        raise InputError(f"{path}: truncated or corrupt .npy ({str(exc).splitlines()[0]}); expected {what}") from None
+    if arr.ndim != 2 or arr.dtype.kind != "f":
+        raise InputError(f"{path}: {arr.shape} {arr.dtype} array; expected {what}")
+    return arr.astype(np.float32)

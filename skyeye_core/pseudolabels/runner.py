@@ -70,7 +70,7 @@ class _Job:
 
 def _has_depth(ex: Extract, depth: str, i: int) -> bool:
     if depth == "gt":
-        return bool(ex.frames[i].has.get("depth_gt")) and ex.path("depth_gt", i).is_file()
+        return ex.listed("depth_gt", i)  # listed but missing: InputError when read
     if depth == "geometric":
         return True
     return ex.path("depth_pred", i).is_file()
@@ -108,6 +108,17 @@ def _read_depth(ex: Extract, depth: str, i: int, shape: tuple[int, int]) -> np.n
     if d.shape != shape:
         raise InputError(f"{ex.path(kind, i)}: depth {d.shape}, expected the FV label size {shape}")
     return d
+
+
+def _finished_output(png: Path) -> np.ndarray | None:
+    """(Z, X) tensor view of a pseudolabel PNG an earlier run completed; None when it is absent or unreadable
+    (a damaged file is then recomputed and replaced atomically, never kept as a complete output)."""
+    if not png.is_file():
+        return None
+    try:
+        return picture_to_tensor(read_label_png(png))
+    except InputError:
+        return None
 
 
 def _run_job(job: _Job, on_done=None) -> list[dict]:
@@ -157,8 +168,8 @@ def _run_job(job: _Job, on_done=None) -> list[dict]:
         png = out / f"{t0:06d}.png"
         t_start = time.perf_counter()
         lift_before = cache.lift_s
-        if job.resume and png.is_file():
-            bev = picture_to_tensor(read_label_png(png))
+        bev = _finished_output(png) if job.resume else None
+        if bev is not None:
             res["resumed"] = True
         else:
             clouds, Ts = [], []

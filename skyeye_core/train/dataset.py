@@ -116,7 +116,7 @@ class TrainSamples(torch.utils.data.Dataset):
                 continue
             if allowed is not None and f.index not in allowed:
                 continue
-            if ex.path(kind, f.index).is_file():
+            if ex.listed(kind, f.index):  # listed but missing: InputError when read
                 out.append(SampleRef(e, f.index, f.scene))
         return out
 

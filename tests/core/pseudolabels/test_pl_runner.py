@@ -59,6 +59,10 @@ def test_rerun_resumes_and_other_parameters_need_overwrite(toy, tmp_path):
 
 
 def test_missing_depth_is_skipped_counted_and_explained(toy):
+    # frame 4 without depth: frames.jsonl lists none (a listed file that is missing is an error: test_offline_faults)
+    lines = [json.loads(ln) for ln in (toy / "frames.jsonl").read_text().splitlines()]
+    lines[4]["has"]["depth_gt"] = False
+    (toy / "frames.jsonl").write_text("".join(json.dumps(d) + "\n" for d in lines))
     (toy / "depth_gt" / "000004.png").unlink()
     rep = pseudolabel(toy, depth="gt", progress=False)
     assert rep["frames"]["skipped_missing_depth"] == 1 and rep["frames"]["missing_depth_frames"] == [4]
