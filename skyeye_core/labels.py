@@ -1,10 +1,22 @@
-"""Class-id maps (uint8, 255 = ignore/unknown): pure-numpy helpers shared by every stage."""
+"""Class-id maps (uint8, 255 = ignore/unknown): pure-numpy helpers shared by every stage.
+
+* :func:`downsample_labels`: majority vote over ``f x f`` blocks.
+* :func:`gt_reduction`: the one rule that puts BEV ground truth of one grid onto a model's grid (used by
+  ``skyeye evaluate``, ``skyeye replay``, ``skyeye extract`` and ``benchmarks/paper_tables.py``): the same grid is
+  used as is; a grid exactly ``f`` times finer (same BEV extents, ``f`` x ``f`` GT cells per model cell, e.g. the
+  paper grid for a lite model, f = 2) is reduced by :func:`downsample_labels`; any other pair is an InputError.
+"""
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
-__all__ = ["IGNORE_ID", "downsample_labels"]
+from .errors import InputError
+from .geometry import GridSpec
+
+__all__ = ["IGNORE_ID", "downsample_labels", "GtReduction", "gt_reduction", "REDUCTION_RULE"]
 
 IGNORE_ID = 255
 
@@ -55,3 +67,68 @@ def _vote_by_members(labels: np.ndarray, factor: int, ignore: int) -> np.ndarray
         score = np.where(mk == ignore, 0, votes * 256 + (255 - mk))
         np.maximum(best, score, out=best)
     return (255 - (best & 255)).astype(np.uint8)
+
+
+REDUCTION_RULE = ("BEV GT on the model grid is used as is; GT on a grid exactly f times finer (e.g. paper-grid GT for "
+                  "a lite-grid model, f = 2) is reduced by an f x f majority vote (unknown cells do not vote, ties to "
+                  "the lowest class id, an all-unknown block stays unknown); other grids are refused.")
+_EXTENT_TOL_M = 1e-6
+
+
+@dataclass(frozen=True)
+class GtReduction:
+    """BEV ground truth of ``gt_grid`` onto ``model_grid`` (from :func:`gt_reduction`); call it on a (Z, X) map.
+
+    Attributes:
+        factor: GT cells per model cell along each axis (1 = the same grid, used as is).
+        gt_grid, model_grid: the two grids.
+    """
+
+    factor: int
+    gt_grid: GridSpec
+    model_grid: GridSpec
+
+    @property
+    def applied(self) -> bool:
+        """The GT is reduced (``factor`` > 1)."""
+        return self.factor > 1
+
+    def __call__(self, gt_zx: np.ndarray) -> np.ndarray:
+        """(Z, X) uint8 tensor-view GT on ``gt_grid`` -> (Z', X') on ``model_grid`` (the input itself when factor 1)."""
+        gt_zx = np.asarray(gt_zx)
+        if gt_zx.shape != self.gt_grid.bev_shape_zx:
+            raise InputError(f"BEV GT of shape {gt_zx.shape}, expected {self.gt_grid.bev_shape_zx} (its grid)")
+        return gt_zx if self.factor == 1 else downsample_labels(gt_zx, self.factor)
+
+    def notice(self, where: str = "") -> str:
+        """One line saying that (and how) the GT is reduced; empty when it is not."""
+        if not self.applied:
+            return ""
+        f = self.factor
+        return (f"notice: {where + ': ' if where else ''}BEV GT on a {_shape(self.gt_grid)} grid reduced to the "
+                f"model's {_shape(self.model_grid)} grid by a {f}x{f} majority vote (unknown cells do not vote, ties to "
+                "the lowest class id)")
+
+
+def _shape(g: GridSpec) -> str:
+    z, x = g.bev_shape_zx
+    return f"{z}x{x} ({g.bev_cell_m:.4f} m)"
+
+
+def gt_reduction(gt_grid: GridSpec, model_grid: GridSpec, where: str = "") -> GtReduction:
+    """The reducer of BEV GT on ``gt_grid`` to ``model_grid``; InputError (prefixed ``where``) unless the model grid
+    is the GT grid or an exact integer coarsening of it (same BEV extents, cell edge an integer multiple)."""
+    if gt_grid == model_grid:
+        return GtReduction(1, gt_grid, model_grid)
+    (gz, gx), (mz, mx) = gt_grid.bev_shape_zx, model_grid.bev_shape_zx
+    f = mz and gz // mz
+    same_extents = all(abs(a - b) <= _EXTENT_TOL_M for a, b in (
+        (gt_grid.x_min_m, model_grid.x_min_m), (gt_grid.x_max_m, model_grid.x_max_m),
+        (gt_grid.z_min_m, model_grid.z_min_m), (gt_grid.z_max_m, model_grid.z_max_m)))
+    if f >= 1 and gz == f * mz and gx == f * mx and same_extents:
+        return GtReduction(int(f), gt_grid, model_grid)
+    raise InputError(f"{where + ': ' if where else ''}the GT's BEV grid {_shape(gt_grid)} over x [{gt_grid.x_min_m:.3f}, "
+                     f"{gt_grid.x_max_m:.3f}) z [{gt_grid.z_min_m:.3f}, {gt_grid.z_max_m:.3f}) m cannot be scored on the "
+                     f"model's {_shape(model_grid)} grid over x [{model_grid.x_min_m:.3f}, {model_grid.x_max_m:.3f}) "
+                     f"z [{model_grid.z_min_m:.3f}, {model_grid.z_max_m:.3f}) m; expected the model's grid or one exactly "
+                     "an integer number of times finer over the same extents (skyeye extract --grid)")

@@ -2,10 +2,16 @@
 
 Every frame with ``bev_gt/`` counts, one confusion matrix over all of them (:class:`BevMetrics`). The IPM baseline
 is scored on exactly the same frames and cells; a frame without FV labels gives IPM no prediction there (all misses).
+
+The cells scored are the model's grid (``grid=`` without a model): GT on that grid is used as is, GT on a grid exactly
+f times finer (an extract made with the default paper grid, scored by a lite model) is reduced by the f x f majority
+vote of :func:`skyeye_core.labels.gt_reduction`, with a one-line notice on stderr; IPM is projected onto the same
+cells. Other grids are an InputError.
 """
 
 from __future__ import annotations
 
+import sys
 import time
 from collections.abc import Iterable
 from pathlib import Path
@@ -14,6 +20,8 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from ..errors import InputError
+from ..geometry import GridSpec
+from ..labels import REDUCTION_RULE, gt_reduction
 from .bev_metrics import BevMetrics, table1_markdown
 from .ipm import ipm_bev
 from .predictors import load_predictor
@@ -28,7 +36,7 @@ BASELINES = ("ipm",)
 
 def gt_frames(ex: Extract, command: str = "skyeye evaluate") -> list[int]:
     """Indices of the frames of extract ``ex`` that have BEV ground truth; InputError naming ``command`` if none."""
-    idx = [f.index for f in ex.frames if f.has.get("bev_gt", False) and ex.path("bev_gt", f.index).is_file()]
+    idx = [f.index for f in ex.frames if ex.listed("bev_gt", f.index)]  # a listed file that is missing: InputError on read
     if not idx:
         raise InputError(f"{command}: {ex.root / 'bev_gt'}: no BEV ground truth in this extract; evaluation needs "
                          "bags with the /bev/ground_truth topic (skyeye simulate records it, skyeye extract writes bev_gt/)")
@@ -37,7 +45,7 @@ def gt_frames(ex: Extract, command: str = "skyeye evaluate") -> list[int]:
 
 def evaluate(model: Any, extract_dirs: str | Path | Extract | Iterable[str | Path | Extract], baseline: str | None = None, *, every: int = 1, max_frames: int | None = None,
              num_threads: int = 0, progress: bool = False, name: str | None = None,
-             command: str = "skyeye evaluate") -> dict:
+             command: str = "skyeye evaluate", grid: GridSpec | None = None) -> dict:
     """Score ``model`` on the BEV GT of ``extract_dirs``.
 
     Args:
@@ -51,12 +59,16 @@ def evaluate(model: Any, extract_dirs: str | Path | Extract | Iterable[str | Pat
         progress: tqdm progress bar on stderr.
         name: row name of the model in the table (default: run directory or file stem).
         command: named in error messages.
+        grid: the BEV grid to score on (default: the model's; without a model, each extract's); the GT is reduced to
+            it by :func:`skyeye_core.labels.gt_reduction`.
     Returns:
         ``{"model": {"name", "path", "profile", "image_wh", "grid"} | None, "metrics": BevMetrics.result() | None,
         "baselines": {"ipm": result}, "extracts": [{"dir", "frames", "image_wh", "metrics", "baselines"}],
-        "frames", "wall_s", "seconds_per_frame", "table_md"}``.
+        "frames", "wall_s", "seconds_per_frame", "table_md", "gt_rule"}``; each extract's entry also has
+        ``"gt_reduction"`` (GT cells per scored cell along each axis, 1 = none).
     Raises:
-        InputError: a missing extract or bev_gt/, a grid that differs from the model's, an unknown baseline.
+        InputError: a missing extract or bev_gt/, a missing or damaged frame file, a GT grid that is neither the
+            scored grid nor an exact integer refinement of it, an unknown baseline.
     """
     from ..data.extract import Extract
 
@@ -72,10 +84,14 @@ def evaluate(model: Any, extract_dirs: str | Path | Extract | Iterable[str | Pat
     exs = [d if isinstance(d, Extract) else Extract(d) for d in dirs]
     plans = [(ex, gt_frames(ex, command)[::every][:max_frames]) for ex in exs]
     pred = load_predictor(model, num_threads=num_threads, name=name) if model is not None else None
-    for ex, _ in plans:
-        if pred is not None and pred.grid != ex.grid:
-            raise InputError(f"{command}: {ex.root}/manifest.json: BEV grid {ex.grid.bev_shape_zx} ({ex.grid}) differs "
-                             f"from the model's {pred.grid.bev_shape_zx} ({pred.grid}); extract with the model's grid")
+    if pred is not None and grid is not None and grid != pred.grid:
+        raise InputError(f"{command}: grid {grid.bev_shape_zx} differs from the model's {pred.grid.bev_shape_zx}")
+    score_grid = pred.grid if pred is not None else grid
+    reducers = [gt_reduction(ex.grid, score_grid or ex.grid, where=f"{command}: {ex.root / 'manifest.json'}")
+                for ex, _ in plans]
+    for (ex, _), red in zip(plans, reducers):
+        if red.applied:
+            print(red.notice(f"{command}: {ex.root}"), file=sys.stderr)
     total = BevMetrics()
     total_ipm = BevMetrics()
     per_extract = []
@@ -86,10 +102,10 @@ def evaluate(model: Any, extract_dirs: str | Path | Extract | Iterable[str | Pat
     t0 = time.perf_counter()
     t_model = 0.0
     try:
-        for ex, frames in plans:
+        for (ex, frames), red in zip(plans, reducers):
             m, m_ipm = BevMetrics(), BevMetrics()
             for i in frames:
-                gt = ex.bev_gt(i)
+                gt = red(ex.bev_gt(i))
                 K = ex.K_of(i)
                 if pred is not None:
                     rgb = ex.rgb(i)
@@ -101,13 +117,13 @@ def evaluate(model: Any, extract_dirs: str | Path | Extract | Iterable[str | Pat
                     m.update(p, gt)
                 if baseline == "ipm":
                     fv = ex.fv_semantic(i)
-                    b = np.full(gt.shape, 255, np.uint8) if fv is None else ipm_bev(fv, K, ex.T_base_cam, ex.grid)
+                    b = np.full(gt.shape, 255, np.uint8) if fv is None else ipm_bev(fv, K, ex.T_base_cam, red.model_grid)
                     m_ipm.update(b, gt)
                 bar.update(1)
             total.merge(m)
             total_ipm.merge(m_ipm)
             per_extract.append({
-                "dir": str(ex.root), "frames": len(frames), "image_wh": list(ex.image_wh),
+                "dir": str(ex.root), "frames": len(frames), "image_wh": list(ex.image_wh), "gt_reduction": red.factor,
                 "metrics": m.result() if pred is not None else None,
                 "baselines": {"ipm": m_ipm.result()} if baseline else {},
             })
@@ -126,6 +142,7 @@ def evaluate(model: Any, extract_dirs: str | Path | Extract | Iterable[str | Pat
         "frames": n_all,
         "wall_s": round(wall, 3),
         "seconds_per_frame": round(t_model / n_all, 4) if (pred is not None and n_all) else None,
+        "gt_rule": REDUCTION_RULE,
     }
     rows = {}
     if baseline == "ipm":
