@@ -1,9 +1,9 @@
 """BEV ground truth from an OccupancyGrid onto the extract's grid.
 
 The grid of a BEV GT message is recognised from its resolution and size (``paper`` or
-``lite``, :data:`skyeye_core.geometry.NAMED_GRIDS` extents); a GT twice as fine as the
-extract grid is downsampled by a majority vote over 2 x 2 cells (unknown cells do not vote,
-:func:`skyeye_core.labels.downsample_labels`).
+``lite``, :data:`skyeye_core.geometry.NAMED_GRIDS` extents); a GT an integer f times finer than the
+extract grid (paper GT, lite extract: f = 2) is reduced by a majority vote over f x f cells (unknown cells
+do not vote): :func:`skyeye_core.labels.gt_reduction`, the rule evaluate and replay use too.
 """
 
 from __future__ import annotations
@@ -12,7 +12,7 @@ import numpy as np
 
 from skyeye_core.errors import InputError
 from skyeye_core.geometry import LITE_GRID, NAMED_GRIDS, PAPER_GRID, R_CAM_OCCGRID, GridSpec
-from skyeye_core.labels import downsample_labels
+from skyeye_core.labels import gt_reduction
 
 __all__ = ["grid_of_occupancy", "bev_to_grid"]
 
@@ -35,9 +35,5 @@ def grid_of_occupancy(info: dict) -> str:
 
 def bev_to_grid(bev_zx: np.ndarray, info: dict, grid: GridSpec) -> np.ndarray:
     """(Z, X) uint8 tensor-view GT (255 unknown) on ``grid``; InputError when it cannot be."""
-    src = NAMED_GRIDS[grid_of_occupancy(info)]
-    if src == grid:
-        return np.ascontiguousarray(bev_zx)
-    if src == PAPER_GRID and grid == LITE_GRID:
-        return downsample_labels(np.asarray(bev_zx, np.uint8), 2)
-    raise InputError(f"bev_gt is on a {src.bev_shape_zx} grid; cannot convert to the extract grid {grid.bev_shape_zx}")
+    red = gt_reduction(NAMED_GRIDS[grid_of_occupancy(info)], grid, where="bev_gt")
+    return np.ascontiguousarray(red(bev_zx if not red.applied else np.asarray(bev_zx, np.uint8)))
