@@ -323,8 +323,10 @@ def main(argv=None) -> int:
     ipm_json = work / "ipm" / "eval_test.json"
     if 1 in a.tables and "ipm" not in results["runs"]:
         from skyeye_core.evaluate import evaluate
+        from skyeye_core.model.config import load_profile
 
-        res = evaluate(None, a.test, baseline="ipm", every=a.eval_every)
+        # on the models' cells: test GT on a finer grid is reduced as for the models (skyeye_core.labels.gt_reduction)
+        res = evaluate(None, a.test, baseline="ipm", every=a.eval_every, grid=load_profile(a.profile).grid)
         res.pop("table_md", None)
         atomic_write_json(ipm_json, res)
         b = res["baselines"]["ipm"]
