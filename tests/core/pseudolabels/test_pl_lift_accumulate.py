@@ -81,7 +81,9 @@ def test_accumulate_carries_points_of_a_later_frame_into_t0():
 
 def test_frame_cloud_is_bounded_by_the_voxel_grid():
     lab = np.full((50, 100), fv_id("road"), np.uint8)
-    d = np.full((50, 100), 5.0, np.float32)  # 5000 pixels of a wall at 5 m: x in [-2.5, 2.45], y in [-1.25, 1.2]
+    # 5000 pixels of a wall at 4.9 m: x in [-2.45, 2.401], y in [-1.225, 1.176]. Not 5 m: there the
+    # left column sits exactly on the voxel edge x = -2.5 and the last bit of K^-1 decides 10 or 11 voxels.
+    d = np.full((50, 100), 4.9, np.float32)
     fc = frame_cloud(lab, d, K, voxel_m=0.5, ground_filter=False)
     assert len(fc) == 10 * 6 and fc.counts.sum() == 5000  # 10 x 6 voxels of 0.5 m
 
