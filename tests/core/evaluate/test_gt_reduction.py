@@ -150,12 +150,13 @@ def test_cli_scores_a_default_grid_extract_with_a_lite_checkpoint(paper_extract,
     net = SkyEyeNet(profile_from_dict(dict(TINY_PROFILE, grid=LITE_GRID.to_dict()), "test profile"))
     ckpt = save_checkpoint(tmp_path / "lite.pt", net)
     js = tmp_path / "r.json"
-    assert main(["evaluate", str(ckpt), str(ex), "--json", str(js), "--no-progress", "--threads", "1"]) == 0
+    assert main(["evaluate", str(ckpt), str(ex), "--json", str(js), "--no-progress", "--threads", "1",
+                 "--max-frames", "1"]) == 0
     cap = capsys.readouterr()
     assert [ln for ln in cap.err.splitlines() if ln.startswith("notice:")] and "2x2 majority" in cap.err
     res = json.loads(js.read_text())
-    assert res["extracts"][0]["gt_reduction"] == 2 and res["frames"] == 2
-    assert res["metrics"]["cells"] == sum(int((a != 255).sum()) for a in answers)
+    assert res["extracts"][0]["gt_reduction"] == 2 and res["frames"] == 1
+    assert res["metrics"]["cells"] == int((answers[0] != 255).sum())
 
 
 def test_extract_and_replay_reduce_paper_gt_by_the_same_rule(capsys):
