@@ -35,3 +35,8 @@ checkpoint_every: 200
 keep_checkpoints: 3
 time_limit_min: null
 stop_at_step: 0
+val_every: 250                # validation on --val extracts every 250 steps (0 = never): metrics.jsonl, best.pt, curve.png
+val_frames: 40                # frames of the val extracts, spread evenly
+val_labels: auto              # the labels the run trains on (a --labels pseudo run never selects on bev_gt)
+early_stop_patience: 0        # validations without improvement before a clean stop (0 = off)
+early_stop_min_delta: 0.0     # mIoU points

@@ -34,3 +34,8 @@ checkpoint_every: 1000
 keep_checkpoints: 3
 time_limit_min: null
 stop_at_step: 0
+val_every: 2000
+val_frames: 40
+val_labels: auto
+early_stop_patience: 0
+early_stop_min_delta: 0.0

@@ -75,6 +75,19 @@ class TrainConfig:
         time_limit_min: stop cleanly after this many minutes (checkpoint written; ``--resume`` goes on).
         stop_at_step: stop cleanly after this global step of the schedule (0 = run to the end), e.g.
             to split a run into sessions; ``--resume`` goes on.
+        val_every: optimiser steps between validations on the ``--val`` extracts (0 = never; also none
+            without ``--val``). Each appends a ``"split": "val"`` row to ``metrics.jsonl``, keeps
+            ``best.pt`` and redraws ``curve.png`` (:mod:`skyeye_core.train.validate`).
+        val_frames: at most this many frames of the val extracts (all of them together), spread evenly.
+        val_labels: what the explicit stage's val mIoU (the one that selects ``best.pt`` and drives
+            early stopping) is scored on: ``pseudo`` (``pseudolabels/`` of the val extracts), ``gt``
+            (``bev_gt/``) or ``auto`` (the labels the run trains on). A ``--labels pseudo`` run may not
+            select on ``gt`` (its model must not see BEV ground truth anywhere in its making); the GT
+            mIoU is still logged as ``miou_gt`` when ``bev_gt/`` exists. The implicit stage is always
+            scored on ``fv_semantic/`` of frame t0 (FV head, 10 classes).
+        early_stop_patience: stop the run cleanly after this many validations in a row without an
+            improvement of more than ``early_stop_min_delta`` over the best val mIoU (0 = off).
+        early_stop_min_delta: mIoU points (percent) an improvement must exceed to reset the patience.
     """
 
     steps: int = 0
@@ -111,6 +124,11 @@ class TrainConfig:
     keep_checkpoints: int = 3
     time_limit_min: float | None = None
     stop_at_step: int = 0
+    val_every: int = 0
+    val_frames: int = 40
+    val_labels: Literal["auto", "pseudo", "gt"] = "auto"
+    early_stop_patience: int = 0
+    early_stop_min_delta: float = 0.0
 
     def __post_init__(self) -> None:
         hints = typing.get_type_hints(type(self))
@@ -128,6 +146,8 @@ class TrainConfig:
             raise ValueError("implicit_weights must be non-empty and implicit_offsets_per_step >= 0")
         if self.fv_loss_stride < 1 or self.checkpoint_every < 1 or self.log_every < 1:
             raise ValueError("fv_loss_stride, checkpoint_every and log_every must be >= 1")
+        if self.val_every < 0 or self.val_frames < 1 or self.early_stop_patience < 0 or self.early_stop_min_delta < 0:
+            raise ValueError("val_every, early_stop_patience and early_stop_min_delta must be >= 0 and val_frames >= 1")
         if self.train_image_wh is not None and (self.train_image_wh[0] % 32 or self.train_image_wh[1] % 32):
             raise ValueError(f"train_image_wh {self.train_image_wh}: width and height must be multiples of 32")
 

@@ -3,14 +3,17 @@
 Run directory (DESIGN.md section 7): ``RUN/config.yaml`` (resolved profile + train config +
 stage, labels, percent, extracts, init), ``RUN/subset.json`` (explicit stage), ``RUN/last.pt`` and
 ``RUN/step_NNNNNN.pt`` (the project checkpoint format, temp-then-rename), ``RUN/metrics.jsonl``,
-``RUN/tb/`` (TensorBoard, when installed). ``resume=True`` continues from ``RUN/last.pt`` with
-the same optimizer, LR schedule, sampler position and RNG state, and reaches the weights the
-uninterrupted run reaches.
+``RUN/tb/`` (TensorBoard, when installed); with ``val`` extracts (DESIGN.md section 8) also a
+``"split": "val"`` row every ``val_every`` steps, ``RUN/best.pt`` (the best val mIoU so far) and
+``RUN/curve.png`` (:mod:`.validate`, :mod:`.tracker`, :mod:`.curve`), and early stopping.
+``resume=True`` continues from ``RUN/last.pt`` with the same optimizer, LR schedule, sampler
+position and RNG state, and reaches the weights the uninterrupted run reaches.
 """
 
 from __future__ import annotations
 
 import math
+import sys
 import time
 from pathlib import Path
 
@@ -40,13 +43,17 @@ from .runtime import (
 from .schedule import StepSampler, lr_at, make_optimizer, total_steps
 from .steps import StageModel, stage_loss
 from .subset import check_percent, draw_subset, load_subset, save_subset
+from .tracker import ValTracker, val_row
+from .validate import ValSet, selection_labels
 
 __all__ = ["train", "STAGES", "LABELS"]
 
 STAGES = ("implicit", "explicit")
 LABELS = ("pseudo", "gt")
 # fields that may change between an interrupted run and its --resume
-_RESUME_FREE = ("time_limit_min", "num_threads", "num_workers", "log_every", "stop_at_step", "device")
+_RESUME_FREE = ("time_limit_min", "num_threads", "num_workers", "log_every", "stop_at_step", "device",
+                "val_every", "val_frames", "early_stop_patience", "early_stop_min_delta")
+_DEFAULTS = train_config_to_dict(TrainConfig())
 
 
 def _check_args(stage: str, labels: str, percent: float) -> float:
@@ -71,11 +78,13 @@ def _load_init(net: SkyEyeNet, init: Path) -> dict:
 
 
 def _comparable(config: dict) -> dict:
-    return {k: v for k, v in config.get("train", {}).items() if k not in _RESUME_FREE}
+    """The train config fields a resume must keep (a field the checkpoint predates counts as its default)."""
+    return {k: v for k, v in dict(_DEFAULTS, **config.get("train", {})).items() if k not in _RESUME_FREE}
 
 
 def train(extract_dirs, *, stage: str, profile: str, out, init=None, labels: str = "pseudo", percent: float = 100.0,
-          config=None, resume: bool = False, overrides: dict | None = None, progress: bool = True) -> dict:
+          config=None, resume: bool = False, overrides: dict | None = None, progress: bool = True,
+          val=None) -> dict:
     """Train stage ``stage`` of the SkyEye network of ``profile`` on ``extract_dirs`` into run directory ``out``.
 
     Args:
@@ -91,9 +100,16 @@ def train(extract_dirs, *, stage: str, profile: str, out, init=None, labels: str
         resume: continue ``RUN/last.pt``.
         overrides: TrainConfig field values (e.g. ``{"steps": 200, "batch_size": 4}``).
         progress: progress bar / plain progress lines on stderr.
+        val: val extract directories (``--val``): a validation every ``val_every`` steps into
+            ``metrics.jsonl``, ``RUN/best.pt``, ``RUN/curve.png``, early stopping (``early_stop_patience``), and
+            at the end of the run one validation of ``last.pt`` before and one after precise BN / logit
+            adjustment (rows with ``"finalised": false / true``). None on ``--resume``: the run's own ``--val``.
     Returns:
-        ``{"run", "last", "steps", "samples", "wall_s", "samples_per_s", "final_loss"}``
-        (``steps``/``samples`` done in this call; ``final_loss`` the mean loss of the last log interval).
+        ``{"run", "last", "steps", "samples", "wall_s", "samples_per_s", "final_loss", "total_steps", "step",
+        "complete", "val", "early_stop", "final_val"}`` (``steps``/``samples`` done in this call;
+        ``final_loss`` the mean loss of the last log interval; ``val``: ``{"best_step", "best_miou", "best",
+        "labels"}`` or None; ``early_stop``: the event row or None; ``final_val``: ``{"before", "after"}`` mIoU
+        of last.pt around the finalisation, or None).
     """
     percent = _check_args(stage, labels, percent)
     run = Path(out)
@@ -101,12 +117,14 @@ def train(extract_dirs, *, stage: str, profile: str, out, init=None, labels: str
     cfg = load_train_config(model_cfg.name if str(profile) == model_cfg.name else str(profile), config, overrides)
     rt = setup_runtime(cfg.device)
     try:
-        return _train(list(extract_dirs), stage, model_cfg, cfg, run, init, labels, percent, resume, progress, rt)
+        return _train(list(extract_dirs), stage, model_cfg, cfg, run, init, labels, percent, resume, progress, rt,
+                      val)
     finally:
         teardown(rt)
 
 
-def _train(extracts, stage, model_cfg, cfg: TrainConfig, run: Path, init, labels, percent, resume, progress, rt) -> dict:
+def _train(extracts, stage, model_cfg, cfg: TrainConfig, run: Path, init, labels, percent, resume, progress, rt,
+           val) -> dict:
     last = run / "last.pt"
     state = None
     if resume:
@@ -115,16 +133,30 @@ def _train(extracts, stage, model_cfg, cfg: TrainConfig, run: Path, init, labels
         _, weights, state = read_checkpoint(last)
         if state.get("stage") != stage:
             raise InputError(f"{last}: a {state.get('stage')!r} run, not --stage {stage}")
+        if state.get("early_stopped"):
+            raise InputError(f"{last}: the run stopped early at step {state['step']} (no val improvement in "
+                             f"{state['early_stopped'].get('patience')} validations) and was finalised; start a new "
+                             f"run with --init {run / 'best.pt'} instead of --resume")
+        if val is None:
+            val = ((state.get("config") or {}).get("val") or {}).get("dirs")
     elif last.is_file():
         raise InputError(f"{run}: already holds a run (last.pt); pass --resume to continue it or choose another --out")
     if rt.device.type == "cpu":
         torch.set_num_threads(pick_threads(cfg.num_threads))
     image_wh = tuple(cfg.train_image_wh or model_cfg.image_wh)
+    val_dirs = [str(Path(v)) for v in ([val] if isinstance(val, (str, Path)) else (val or []))]
+    valset = None
+    if val_dirs:
+        valset = ValSet(val_dirs, selection_labels(stage, labels if stage == "explicit" else None, cfg.val_labels),
+                        cfg.val_frames, model_cfg.grid, cfg.fv_loss_stride)
+    elif cfg.val_every and rt.main:
+        print(f"train: no --val extract: {run} gets no validation curve, best.pt or early stopping", file=sys.stderr)
     run_config = {
         "stage": stage, "labels": labels if stage == "explicit" else None, "percent": percent,
         "extracts": [str(Path(e)) for e in extracts], "init": str(init) if init else None,
         "profile": config_to_dict(model_cfg), "train": train_config_to_dict(cfg), "world_size": rt.world,
         "image_wh": list(image_wh), "torch_threads": torch.get_num_threads(),
+        "val": valset.describe() if valset is not None else None,
     }
     if state is not None:
         old = state.get("config", {})
@@ -183,20 +215,27 @@ def _train(extracts, stage, model_cfg, cfg: TrainConfig, run: Path, init, labels
         run.mkdir(parents=True, exist_ok=True)
         atomic_write_text(run / "config.yaml", yaml.safe_dump(run_config, sort_keys=False))
     book = Logbook(run, enabled=rt.main, start_step=step)
+    tracker = ValTracker(run, cfg.early_stop_patience, cfg.early_stop_min_delta, write=rt.main)
+    if state is not None:
+        tracker.restore(state.get("val_state"), book.rows() if rt.main else [])
+    samples_at = lambda s: s * cfg.batch_size * rt.world  # noqa: E731
 
-    def snapshot(step_now: int, loss_now: float, complete: bool) -> None:
-        if not rt.main:
-            return
+    def make_extra(step_now: int, loss_now: float, complete: bool) -> dict:
         epoch = (step_now * rt.world * cfg.batch_size) // len(data)
-        extra = {
+        return {
             "config": run_config, "stage": stage,
             "optimizer": opt.state_dict(),
             "scheduler": {"kind": "multistep", "base_lr": base_lr, "milestones": list(cfg.milestones),
                           "gammas": list(cfg.gammas), "total_steps": total, "last_step": step_now},
             "rng": {"torch": torch.get_rng_state()},
             "step": step_now, "epoch": int(epoch), "total_steps": total, "complete": complete,
-            "loss": float(loss_now), "precision": precision,
+            "loss": float(loss_now), "precision": precision, "val_state": tracker.state(),
         }
+
+    def snapshot(step_now: int, loss_now: float, complete: bool, **more) -> None:
+        if not rt.main:
+            return
+        extra = dict(make_extra(step_now, loss_now, complete), **more)
         path = run / f"step_{step_now:06d}.pt"
         save_checkpoint(path, net, extra)
         save_checkpoint(last, net, extra)
@@ -213,6 +252,21 @@ def _train(extracts, stage, model_cfg, cfg: TrainConfig, run: Path, init, labels
     t_start = time.perf_counter()
     t_log, n_log, losses = t_start, 0, []
     done_steps, final_loss, last_loss = 0, math.nan, math.nan
+    early = None
+
+    def validate_now(step_now: int, loss_now: float) -> bool:
+        """One validation of the training network; True when early stopping says stop (all ranks agree)."""
+        if rt.main:
+            res = valset.run(net, rt.device)
+            row = val_row(res, step_now, samples_at(step_now), time.perf_counter() - t_start)
+            tracker.record(row, net, make_extra(step_now, loss_now, False), book)
+            bar.set_postfix(loss=f"{final_loss:.4f}", val_miou=f"{res['miou']:.2f}")
+        stop = tracker.stop
+        if rt.distributed:
+            flag = torch.tensor([int(stop)], device=rt.device if rt.device.type == "cuda" else "cpu")
+            torch.distributed.broadcast(flag, 0)
+            stop = bool(flag.item())
+        return stop
     in_update = False
     bar = progress_bar(total=total, desc=f"train {stage}", unit="step", enabled=progress and rt.main, initial=step)
     try:
@@ -244,11 +298,19 @@ def _train(extracts, stage, model_cfg, cfg: TrainConfig, run: Path, init, labels
                 now = time.perf_counter()
                 sps = n_log / max(now - t_log, 1e-9)
                 final_loss = sum(losses) / len(losses)
-                rec = {"step": step, "epoch": (step * rt.world * cfg.batch_size) / len(data), "loss": final_loss,
+                rec = {"step": step, "samples": samples_at(step), "epoch": (step * rt.world * cfg.batch_size) / len(data), "loss": final_loss,
                        "lr": lr, "samples_per_s": sps, "wall_s": now - t_start}
                 book.log(rec)
                 bar.set_postfix(loss=f"{final_loss:.4f}", samples_s=f"{sps:.2f}")
                 t_log, n_log, losses = now, 0, []
+            if valset is not None and cfg.val_every and step % cfg.val_every == 0 and step < total \
+                    and validate_now(step, last_loss):
+                early = {"event": "early_stop", "step": step, "samples": samples_at(step),
+                         "best_step": tracker.best_step, "best_miou": tracker.best_miou,
+                         "patience": cfg.early_stop_patience, "min_delta": cfg.early_stop_min_delta,
+                         "labels": valset.labels, "wall_s": round(time.perf_counter() - t_start, 3)}
+                book.log(early)
+                break
             if step % cfg.checkpoint_every == 0 and step < total:
                 snapshot(step, last_loss, False)
             if limit_s is not None and time.perf_counter() - t_start >= limit_s:
@@ -259,17 +321,42 @@ def _train(extracts, stage, model_cfg, cfg: TrainConfig, run: Path, init, labels
         raise
     finally:
         bar.close()
+    final_val = None
+    try:
+        if losses:
+            final_loss = sum(losses) / len(losses)
+        if done_steps or state is None:
+            snapshot(step, last_loss if done_steps else math.nan, step >= total,
+                     **({"early_stopped": early} if early else {}))
+            if rt.main and (step >= total or early):  # precise BN + logit adjustment (precise_bn.py)
+                final_val = _finalise(last, extracts, stage, valset, tracker, book, step, samples_at(step),
+                                      t_start, rt.device)
+    finally:
         book.close()
-    if losses:
-        final_loss = sum(losses) / len(losses)
-    if done_steps or state is None:
-        snapshot(step, last_loss if done_steps else math.nan, step >= total)
-        if rt.main and step >= total:  # precise BN + logit adjustment (skyeye_core/train/precise_bn.py)
-            from .precise_bn import finalise_run
-
-            finalise_run(last, [str(d) for d in extracts], stage)
     wall = time.perf_counter() - t_start
     samples = done_steps * cfg.batch_size * rt.world
     return {"run": str(run), "last": str(last), "steps": done_steps, "samples": samples, "wall_s": wall,
             "samples_per_s": samples / wall if wall > 0 else 0.0, "final_loss": final_loss,
-            "total_steps": total, "step": step, "complete": step >= total}
+            "total_steps": total, "step": step, "complete": step >= total,
+            "val": dict(tracker.summary(), labels=valset.labels) if valset is not None else None,
+            "early_stop": early, "final_val": final_val}
+
+
+def _finalise(last: Path, extracts, stage: str, valset, tracker: ValTracker, book: Logbook, step: int, samples: int,
+              t_start: float, device) -> dict | None:
+    """Precise BN + logit adjustment of ``last.pt``; with a val set, one val row of last.pt before and one after
+    (``"finalised": false / true``; the second may become ``best.pt``, neither moves the early-stop count)."""
+    from ..model.checkpoint import load_checkpoint
+    from .precise_bn import finalise_run
+
+    def score(finalised: bool) -> float:
+        net, extra = load_checkpoint(last)
+        row = val_row(valset.run(net, device), step, samples, time.perf_counter() - t_start, finalised=finalised)
+        tracker.record(row, net, extra, book, counts=False)
+        return row["miou"]
+
+    before = score(False) if valset is not None else None
+    finalise_run(last, [str(d) for d in extracts], stage)
+    if valset is None:
+        return None
+    return {"before": before, "after": score(True)}

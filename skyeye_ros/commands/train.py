@@ -26,6 +26,12 @@ _FLAGS = {
     "checkpoint_every": (int, "steps between checkpoints"),
     "time_limit_min": (float, "stop cleanly after MIN minutes (checkpoint written; --resume continues)"),
     "stop_at_step": (int, "stop cleanly after this step of the schedule (--resume continues)"),
+    "val_every": (int, "steps between validations on the --val extracts (0 = never)"),
+    "val_frames": (int, "at most this many val frames (all --val extracts together, spread evenly)"),
+    "val_labels": (str, "labels the val mIoU selects best.pt on: auto (those of --labels), pseudo or gt "
+                        "(not allowed with --labels pseudo)"),
+    "early_stop_patience": (int, "stop after this many validations without improvement (0 = off)"),
+    "early_stop_min_delta": (float, "mIoU points an improvement must exceed"),
 }
 
 
@@ -42,6 +48,9 @@ def add_arguments(p) -> None:
                    help="stage 2 labels: pseudolabels/ (default) or bev_gt/ (the supervised reference)")
     p.add_argument("--percent", type=float, default=100.0, metavar="P",
                    help="use a seeded P %% subset of each scene's labelled frames (0 < P <= 100; saved in RUN/subset.json)")
+    p.add_argument("--val", nargs="+", metavar="DIR", default=None,
+                   help="val extract directories: val mIoU every --val-every steps into RUN/metrics.jsonl, RUN/best.pt, "
+                        "RUN/curve.png, early stopping (default on --resume: the run's own)")
     p.add_argument("--config", metavar="YAML", help="train config replacing the packaged train_<profile>.yaml")
     p.add_argument("--resume", action="store_true", help="continue RUN/last.pt (same optimizer, schedule, sampler, RNG)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar / progress lines")
@@ -68,7 +77,7 @@ def run(args) -> int:
         overrides[k] = yaml.safe_load(v)
     summary = train(args.extracts, stage=args.stage, profile=args.profile, out=args.out, init=args.init,
                     labels=args.labels, percent=args.percent, config=args.config, resume=args.resume,
-                    overrides=overrides, progress=not args.no_progress)
+                    overrides=overrides, progress=not args.no_progress, val=args.val)
     line = json.dumps(summary)
     if args.json:
         from skyeye_core.atomic import atomic_write_text
