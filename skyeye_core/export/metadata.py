@@ -31,6 +31,9 @@ class ModelMetadata:
         profile: model profile name (``paper``, ``lite``, ...).
         camera_height_m: camera height above ground assumed by the grid (for the grid origin).
         outputs: output names present in the graph.
+        quantization: None for an fp32 model; for an int8 model (DESIGN.md section 8) a mapping with at least
+            ``scheme``, ``calibration_extract`` and ``frames`` (:mod:`skyeye_core.export.quantize`). Written to the
+            JSON only when set, so fp32 files are unchanged.
     """
 
     grid: GridSpec
@@ -42,22 +45,23 @@ class ModelMetadata:
     outputs: tuple[str, ...] = ("bev_classes", "bev_confidence")
     schema_version: int = SCHEMA_VERSION
     extra: dict = field(default_factory=dict)
+    quantization: dict | None = None
 
     def to_json(self) -> str:
-        return json.dumps(
-            {
-                "schema_version": self.schema_version,
-                "grid": self.grid.to_dict(),
-                "class_names": list(self.class_names),
-                "palette": [list(c) for c in self.palette],
-                "image_wh": list(self.image_wh),
-                "profile": self.profile,
-                "camera_height_m": self.camera_height_m,
-                "outputs": list(self.outputs),
-                "extra": self.extra,
-            },
-            sort_keys=True,
-        )
+        d = {
+            "schema_version": self.schema_version,
+            "grid": self.grid.to_dict(),
+            "class_names": list(self.class_names),
+            "palette": [list(c) for c in self.palette],
+            "image_wh": list(self.image_wh),
+            "profile": self.profile,
+            "camera_height_m": self.camera_height_m,
+            "outputs": list(self.outputs),
+            "extra": self.extra,
+        }
+        if self.quantization is not None:
+            d["quantization"] = self.quantization
+        return json.dumps(d, sort_keys=True)
 
     @classmethod
     def from_json(cls, text: str) -> ModelMetadata:
@@ -71,7 +75,12 @@ class ModelMetadata:
         version = d.get("schema_version")
         if version != SCHEMA_VERSION:
             raise ValueError(f"model metadata schema_version {version!r} unsupported; expected {SCHEMA_VERSION}")
-        missing = [f.name for f in fields(cls) if f.name != "extra" and f.name not in d]
+        optional = ("extra", "quantization")
+        missing = [f.name for f in fields(cls) if f.name not in optional and f.name not in d]
         if missing:
             raise ValueError(f"model metadata '{METADATA_KEY}': missing field {missing[0]!r}")
+        q = d.get("quantization")
+        if q is not None and not (isinstance(q, dict) and {"scheme", "calibration_extract", "frames"} <= set(q)):
+            raise ValueError(f"model metadata '{METADATA_KEY}': 'quantization' must be a mapping with scheme, "
+                             f"calibration_extract and frames, got {q!r}")
         return config_from_dict(cls, d, f"model metadata '{METADATA_KEY}'")  # unknown keys, types: errors
