@@ -11,13 +11,15 @@
   1/``fv_loss_stride`` of the model's image size with the labels sampled at pixel centres.
 
 Frames: every frame of the val extracts with the selection label, at most ``val_frames`` in all, spread
-evenly (each extract gets its share by size). The network runs in eval mode without gradients and is
-put back into the mode it was in.
+evenly (each extract gets its share by size). The network runs in eval mode, without gradients and in fp32
+(a ``bf16_3d`` run's autocast of the 3-D refinement is lifted for the validation, so the score is the one
+``skyeye evaluate`` and the exported model give), and is put back into the mode it was in.
 """
 
 from __future__ import annotations
 
 import time
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -63,6 +65,18 @@ def spread_frames(counts: list[int], total: int) -> list[np.ndarray]:
         k = min(k, n)
         out.append(np.unique(np.linspace(0, n - 1, k).round().astype(int)) if k else np.zeros(0, int))
     return out
+
+
+@contextmanager
+def _fp32(net):
+    """Lift :func:`~skyeye_core.train.runtime.autocast_refine` (an instance ``forward`` of ``net.refine``) for a while."""
+    refine = getattr(net, "refine", None)
+    override = refine.__dict__.pop("forward", None) if refine is not None else None
+    try:
+        yield
+    finally:
+        if override is not None:
+            refine.forward = override
 
 
 @dataclass(frozen=True)
@@ -123,7 +137,8 @@ class ValSet:
         was_training = net.training
         t0 = time.perf_counter()
         try:
-            out = self._fv(net, device) if self.labels == "fv" else self._bev(net, device)
+            with _fp32(net):
+                out = self._fv(net, device) if self.labels == "fv" else self._bev(net, device)
         finally:
             net.train(was_training)
         out["val_s"] = round(time.perf_counter() - t0, 3)

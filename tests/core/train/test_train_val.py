@@ -190,3 +190,19 @@ def test_curves_of_two_runs_in_one_picture(tmp_path):
     assert curve_main([f"x={a}", str(tmp_path / "d.png")]) == 0 and _png_wh(tmp_path / "d.png") == CURVE_WH
     assert curve_main([str(tmp_path / "missing.jsonl"), str(tmp_path / "e.png")]) == 1
     assert not (tmp_path / "e.png").exists()
+
+
+def test_validation_runs_the_3d_refinement_in_fp32_and_restores_bf16(tiny_profile):
+    import torch
+
+    from skyeye_core.model.config import load_profile
+    from skyeye_core.model.skyeye import SkyEyeNet
+    from skyeye_core.train.runtime import autocast_refine
+    from skyeye_core.train.validate import _fp32
+
+    net = SkyEyeNet(load_profile(str(tiny_profile)))
+    autocast_refine(net, torch.device("cpu"))  # what a bf16_3d run does
+    bf16 = net.refine.forward
+    with _fp32(net):
+        assert "forward" not in net.refine.__dict__  # the class's fp32 forward
+    assert net.refine.forward is bf16
