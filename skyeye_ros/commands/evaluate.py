@@ -18,6 +18,8 @@ def add_arguments(p) -> None:
     p.add_argument("--every", type=int, default=1, metavar="N", help="use every N-th GT frame (default 1: all)")
     p.add_argument("--max-frames", type=int, default=None, metavar="N", help="at most N GT frames per extract")
     p.add_argument("--threads", type=int, default=0, metavar="N", help="torch / onnxruntime threads (0 = default)")
+    p.add_argument("--compare", metavar="MODEL2", help="also score MODEL2 (e.g. the int8 export) on the same frames and "
+                   "print the per-class IoU difference MODEL2 - MODEL")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
 
 
@@ -31,8 +33,17 @@ def run(args) -> int:
         raise InputError("MODEL 'none' needs --baseline ipm")
     if args.max_frames is not None and args.max_frames < 1:
         raise InputError(f"--max-frames {args.max_frames}: expected >= 1")
-    res = evaluate(model, args.extracts, baseline=args.baseline, every=args.every, max_frames=args.max_frames,
-                   num_threads=args.threads, progress=not args.no_progress, name=args.name)
+    if args.compare:
+        from skyeye_core.export.compare import compare_models
+
+        if model is None:
+            raise InputError("--compare: needs a MODEL (not 'none')")
+        res = compare_models(model, args.compare, args.extracts, baseline=args.baseline, every=args.every,
+                             max_frames=args.max_frames, num_threads=args.threads, progress=not args.no_progress,
+                             name=args.name)
+    else:
+        res = evaluate(model, args.extracts, baseline=args.baseline, every=args.every, max_frames=args.max_frames,
+                       num_threads=args.threads, progress=not args.no_progress, name=args.name)
     print(res["table_md"], end="")
     absent = [n for r in ([res["metrics"]] if res["metrics"] else []) + list(res["baselines"].values())
               for n, p in r["present"].items() if not p]
