@@ -12,11 +12,16 @@ Every checkpoint is a ``torch.save`` dict written temp-then-rename::
 Files of the first BEV format (``{"format": "skyeye-checkpoint", "version": 1, "state_dict",
 "extra"}``) still load. BEV checkpoints hold only tensors, numbers, strings, lists and dicts and
 load with ``weights_only=True``.
+
+A process killed at any moment (SIGKILL, power) leaves every checkpoint either complete or absent, plus at most a
+temporary ``.NAME.PID.tmp``; :func:`recover_last` turns a run directory into one ``--resume`` can continue.
 """
 
 from __future__ import annotations
 
 import os
+import re
+import shutil
 from dataclasses import replace
 from pathlib import Path
 from typing import Any
@@ -31,12 +36,14 @@ from .skyeye import SkyEyeNet
 from .torch_file import read_torch_file
 
 __all__ = ["BEV_KIND", "CHECKPOINT_VERSION", "LEGACY_FORMAT", "save_state", "load_state", "save_checkpoint",
-           "read_checkpoint", "load_checkpoint"]
+           "read_checkpoint", "load_checkpoint", "recover_last"]
 
 BEV_KIND = "skyeye_bev"
 CHECKPOINT_VERSION = 2
 LEGACY_FORMAT = "skyeye-checkpoint"  # version-1 BEV files
 _RESERVED = ("kind", "version", "profile", "model")
+_STEP_FILE = re.compile(r"step_(\d+)\.pt$")
+_TMP_FILE = re.compile(r"^\..+\.(\d+)\.tmp$")
 
 
 def save_state(path: str | os.PathLike, kind: str, payload: dict[str, Any], version: int = CHECKPOINT_VERSION) -> Path:
@@ -106,3 +113,43 @@ def load_checkpoint(path: str | os.PathLike, map_location: str | torch.device = 
         raise InputError(f"checkpoint {path}: weights do not match its profile "
                          f"({len(result.missing_keys)} missing, {len(result.unexpected_keys)} unexpected; first: {bad})")
     return net.to(map_location), extra
+
+
+def _alive(pid: int) -> bool:
+    """A process ``pid`` exists (its temporary file may still be being written)."""
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # someone else's process
+        return True
+    return True
+
+
+def recover_last(run: str | os.PathLike) -> Path | None:
+    """``RUN/last.pt`` ready for ``--resume``; None when the run holds no checkpoint.
+
+    A training process killed at any moment leaves complete checkpoints only (temp-then-rename), so:
+
+    * temporary files of writers that are no longer running (``.last.pt.PID.tmp``) are removed;
+    * ``last.pt`` missing while ``step_NNNNNN.pt`` files exist (the kill came during the first write of ``last.pt``,
+      just after ``step_NNNNNN.pt``) is restored from the newest step file (a copy, then a rename);
+    * otherwise ``last.pt`` is used as it is (a kill between a step file and ``last.pt`` resumes from the previous
+      checkpoint, which reaches the same weights).
+    """
+    run = Path(run)
+    if not run.is_dir():
+        return None
+    for p in run.iterdir():
+        m = _TMP_FILE.match(p.name)
+        if m and p.is_file() and not _alive(int(m.group(1))):
+            p.unlink(missing_ok=True)
+    last = run / "last.pt"
+    if last.is_file():
+        return last
+    steps = sorted((int(m.group(1)), p) for p in run.glob("step_*.pt") if (m := _STEP_FILE.match(p.name)))
+    if not steps:
+        return None
+    with atomic_path(last) as tmp:
+        shutil.copyfile(steps[-1][1], tmp)
+    return last

@@ -23,7 +23,7 @@ import yaml
 from ..atomic import atomic_write_text
 from ..config import config_to_dict
 from ..errors import InputError
-from ..model.checkpoint import read_checkpoint, save_checkpoint
+from ..model.checkpoint import read_checkpoint, recover_last, save_checkpoint
 from ..model.config import load_profile
 from ..model.skyeye import SkyEyeNet
 from ..progress import progress as progress_bar
@@ -128,7 +128,7 @@ def _train(extracts, stage, model_cfg, cfg: TrainConfig, run: Path, init, labels
     last = run / "last.pt"
     state = None
     if resume:
-        if not last.is_file():
+        if recover_last(run) is None:  # also restores a last.pt that a kill cut short during its first write
             raise InputError(f"{last}: nothing to resume (no checkpoint in {run}); run without --resume")
         _, weights, state = read_checkpoint(last)
         if state.get("stage") != stage:
@@ -331,6 +331,9 @@ def _train(extracts, stage, model_cfg, cfg: TrainConfig, run: Path, init, labels
             if rt.main and (step >= total or early):  # precise BN + logit adjustment (precise_bn.py)
                 final_val = _finalise(last, extracts, stage, valset, tracker, book, step, samples_at(step),
                                       t_start, rt.device)
+        elif rt.main and state.get("complete") and "bn_recalibrated" not in state:  # killed while finalising
+            final_val = _finalise(last, extracts, stage, valset, tracker, book, step, samples_at(step), t_start,
+                                  rt.device)
     finally:
         book.close()
     wall = time.perf_counter() - t_start
