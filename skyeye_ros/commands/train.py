@@ -50,7 +50,7 @@ def add_arguments(p) -> None:
                    help="use a seeded P %% subset of each scene's labelled frames (0 < P <= 100; saved in RUN/subset.json)")
     p.add_argument("--val", nargs="+", metavar="DIR", default=None,
                    help="val extract directories: val mIoU every --val-every steps into RUN/metrics.jsonl, RUN/best.pt, "
-                        "RUN/curve.png, early stopping (default on --resume: the run's own)")
+                        "RUN/curve.png, early stopping (give it after the extract DIRs; default on --resume: the run's own)")
     p.add_argument("--config", metavar="YAML", help="train config replacing the packaged train_<profile>.yaml")
     p.add_argument("--resume", action="store_true", help="continue RUN/last.pt (same optimizer, schedule, sampler, RNG)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar / progress lines")
