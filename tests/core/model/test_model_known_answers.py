@@ -127,7 +127,12 @@ def test_warp_forward_translation_shifts_along_z(k):
     T_cami_cam0 = make_T(np.eye(3), [0.0, 0.0, -k * TINY.voxel_m])  # camera i is k voxels ahead
     out = warp_voxels(V, T_cami_cam0, TINY)
     torch.testing.assert_close(out[:, :, : TINY.num_z - k], V[:, :, k:], atol=1e-5, rtol=0)
-    assert out[:, :, TINY.num_z - k:].abs().max().item() == 0.0
+    # Slice nz - k samples exactly the grid's far face (input index nz): the float32 round trip through
+    # grid_sample's unit coordinates may land a hair inside and keep ~1e-7 of the last slice, so that
+    # slice is ~0; the slices beyond it sample a whole voxel or more outside and are exactly 0.
+    assert out[:, :, TINY.num_z - k].abs().max().item() <= 1e-5
+    if k > 1:
+        assert out[:, :, TINY.num_z - k + 1:].abs().max().item() == 0.0
 
 
 def test_warp_yaw_moves_point_to_rigid_transform_location():

@@ -50,8 +50,11 @@ def test_output_shapes_and_two_image_sizes_with_matching_intrinsics():
     cfg = tiny_profile()
     net = calibrate_batchnorm(SkyEyeNet(cfg), torch.rand(2, 3, 64, 96), _K((96, 64)).expand(2, 3, 3))
     masks = []
+    # fx = 0.62 W, not _K's 0.6 W: with 0.6 W voxel centres project exactly onto the feature map's edges
+    # (u = -0.5 at x/z = -5/6), where rounding, not geometry, decides; here every centre is >= 0.087 px off.
+    K0 = make_K(0.62 * 96, 0.62 * 96, 47.5, 31.5)
     for wh in ((96, 64), (192, 128)):
-        K = torch.tensor(resize_intrinsics(_K((96, 64)).numpy(), (96, 64), wh), dtype=torch.float32)[None]
+        K = torch.tensor(resize_intrinsics(K0, (96, 64), wh), dtype=torch.float32)[None]
         with torch.no_grad():
             out = net(torch.rand(1, 3, wh[1], wh[0]), K)
             lifted = net.lift(torch.rand(1, 3, wh[1], wh[0]), K)
