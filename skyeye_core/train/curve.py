@@ -64,7 +64,7 @@ def read_metrics(path: str | Path) -> dict:
     return {"train": train, "val": val, "x": key, "labels": labels, "best": best}
 
 
-def _nice_ticks(lo: float, hi: float, n: int = 5) -> list[float]:
+def _nice_ticks(lo: float, hi: float, n: int = 6) -> list[float]:
     if not math.isfinite(lo) or not math.isfinite(hi) or hi <= lo:
         hi = lo + 1.0
     raw = (hi - lo) / max(n, 1)
@@ -75,7 +75,7 @@ def _nice_ticks(lo: float, hi: float, n: int = 5) -> list[float]:
 
 
 def _fmt(v: float) -> str:
-    if abs(v) >= 10000:
+    if abs(v) >= 1000:
         return f"{v / 1000:g}k"
     return f"{v:g}" if abs(v) >= 1 or v == 0 else f"{v:.2g}"
 
@@ -165,9 +165,11 @@ def plot_curves(runs, out_png: str | Path, size_wh: tuple[int, int] = CURVE_WH, 
     p1 = _Panel(img, (lm, top + tm, w - rm, top + ph - bm), x_range, lo_hi, "training loss (mean per log interval)",
                 "loss", xlabel)
     sel = {d["labels"] for _, d in data if d["labels"]}
+    has_gt = any(g is not None for _, d in data for _, _, g, _ in d["val"])
     p2 = _Panel(img, (lm, top + ph + tm, w - rm, h - bm), x_range, v_range,
-                f"val mIoU (%) on {'/'.join(sorted(sel)) or 'val'} labels; thin: BEV GT (logged, not selecting); "
-                "ring: best, square: finalised", "mIoU %", xlabel)
+                f"val mIoU (%) on {'/'.join(sorted(sel)) or 'val'} labels; "
+                + ("thin: BEV GT (logged, not selecting); " if has_gt else "") + "ring: best, square: finalised",
+                "mIoU %", xlabel)
     for n, (lab, d) in enumerate(data):
         colour = _COLOURS[n % len(_COLOURS)]
         p1.line(d["train"], colour)
