@@ -20,6 +20,7 @@ ONNX contract of the fp32 file (same input/output names, dtypes, shapes, dynamic
 
 from __future__ import annotations
 
+import logging
 import os
 import tempfile
 from pathlib import Path
@@ -200,12 +201,18 @@ def quantize_onnx(fp32_path: str | os.PathLike, out_path: str | os.PathLike, ext
         named = Path(tmpdir) / "fp32_named.onnx"  # unnamed nodes got names in analyse_paths
         onnx.save(proto, str(named))
         raw = Path(tmpdir) / "int8.onnx"
-        quantize_static(
-            str(named), str(raw), reader, quant_format=QuantFormat.QDQ, op_types_to_quantize=list(op_types),
-            per_channel=True, reduce_range=reduce_range, activation_type=QuantType.QUInt8,
-            weight_type=QuantType.QInt8, nodes_to_exclude=exclude, calibrate_method=CalibrationMethod.MinMax,
-            extra_options={"ActivationSymmetric": False, "WeightSymmetric": True},
-        )
+        root = logging.getLogger()
+        level = root.level
+        root.setLevel(logging.ERROR)  # the quantizer's "consider pre-processing" warnings: the graph is exported clean
+        try:
+            quantize_static(
+                str(named), str(raw), reader, quant_format=QuantFormat.QDQ, op_types_to_quantize=list(op_types),
+                per_channel=True, reduce_range=reduce_range, activation_type=QuantType.QUInt8,
+                weight_type=QuantType.QInt8, nodes_to_exclude=exclude, calibrate_method=CalibrationMethod.MinMax,
+                extra_options={"ActivationSymmetric": False, "WeightSymmetric": True},
+            )
+        finally:
+            root.setLevel(level)
         q = onnx.load(str(raw))
     bad = geometry_violations(q)
     if bad:
