@@ -83,7 +83,10 @@ def main(argv: list[str] | None = None) -> int:
         print(f"skyeye {args._name}: interrupted", file=sys.stderr)
         return 130
     except (SkyEyeError, ValueError, OSError) as exc:
-        msg = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        text = str(exc)
+        if text.startswith("Caught ") and "Original Traceback" in text:  # torch DataLoader worker: the original's line
+            text = text.rstrip().splitlines()[-1].split(": ", 1)[-1]
+        msg = text.splitlines()[0] if text else type(exc).__name__
         print(f"skyeye {args._name}: error: {msg}", file=sys.stderr)
         return 1
 
