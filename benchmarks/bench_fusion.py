@@ -10,14 +10,22 @@
    odom-frame window on the cells both observed (``map``), the fused map read back in each frame's grid against
    that frame's GT (``view``, split at half the grid depth into near and far), and the single-frame prediction
    on the same cells. IoU in percent, mIoU over the 8 BEV classes (and over the classes present).
-4. Speed (one core: ``OMP/OPENBLAS/MKL_NUM_THREADS=1``, ``cv2.setNumThreads(1)``): CPU time of
-   ``LocalMap.update`` per frame (resampling + evidence update) and of ``LocalMap.view`` (the published arrays),
-   at the lite grid and the default 80 m map.
+4. Speed (one core: the process is pinned to one CPU with ``sched_setaffinity`` (``--cpu``, default 0),
+   ``OMP/OPENBLAS/MKL_NUM_THREADS=1``, ``cv2.setNumThreads(1)``): CPU time of ``LocalMap.update`` per frame
+   (resampling + evidence update), of ``LocalMap.view`` (the published arrays) and of both (``frame_cpu_ms``, the
+   number the 5 ms target is about), p50 / p95 / mean, at the lite grid and the default 80 m map.
+   ``--reference`` also times the pre-issue-19 implementation (kept in tests/core/fusion) on the same frames in
+   the same run (ratio on the same core and load) and counts how often the two maps' classes differ.
+   ``--extract synthetic`` (used when the extract does not exist) drives a synthetic town on the lite grid (a road
+   along a sine with sidewalks, buildings, terrain and parked cars; 90 degree field of view, 1 m per frame) through
+   the same noisy-GT double; ``--speed-only`` skips the quality part.
 5. Memory: ``LocalMap.nbytes`` at the start and the end of a drive, and the peak-RSS growth over the timed run
    and after its first 20 frames (the map's pages are touched by then).
 
 Run under the heavy-job lock: ``flock /tmp/skyeye_heavy.lock timeout 900 .venv/bin/python benchmarks/bench_fusion.py``
--> benchmarks/results/fusion.json (summary in benchmarks/results/fusion.md).
+-> benchmarks/results/fusion.json (summary in benchmarks/results/fusion.md). Speed only, against the reference:
+``flock /tmp/skyeye_heavy.lock timeout 600 .venv/bin/python benchmarks/bench_fusion.py --speed-only --reference
+--frames 200 --out benchmarks/results/fusion_speed.json``.
 """
 
 from __future__ import annotations
@@ -44,6 +52,34 @@ sys.path.insert(0, str(REPO))
 
 def load_avg() -> list[float]:
     return [round(v, 2) for v in os.getloadavg()]
+
+
+def synthetic_frames(frames: int, seed: int = 0):
+    """Yield ``(scene, index, pred, conf, gt, T_odom_grid, T_gt, ground_y_m)`` of a synthetic drive on the lite grid."""
+    from skyeye_core.fusion import NoisyGtConfig, NoisyGtModel
+    from skyeye_core.geometry import LITE_GRID, R_BASE_CAM_OPTICAL, bev_fov_mask, make_T, rpy_to_R
+
+    h = 1.55
+    K = np.array([[352.0, 0.0, 352.0], [0.0, 352.0, 96.0], [0.0, 0.0, 1.0]])
+    fov = bev_fov_mask(LITE_GRID, K, (704, 192))
+    xs, zs = LITE_GRID.bev_centres_m()
+    X, Z = np.meshgrid(xs, zs)
+    double = NoisyGtModel(LITE_GRID, NoisyGtConfig(seed=seed))
+    for i in range(frames):
+        x = float(i)
+        T = make_T(rpy_to_R(0.0, 0.0, float(np.arctan(0.2 * np.cos(x / 40.0)))) @ R_BASE_CAM_OPTICAL,
+                   [x, 8.0 * np.sin(x / 40.0), h])
+        px = T[0, 0] * X + T[0, 2] * Z + T[0, 1] * h + T[0, 3]
+        py = T[1, 0] * X + T[1, 2] * Z + T[1, 1] * h + T[1, 3]
+        d = np.abs(py - 8.0 * np.sin(px / 40.0))
+        gt = np.full(X.shape, 3, np.uint8)  # terrain
+        gt[(np.floor(px / 15) + np.floor(py / 15)) % 3 == 0] = 2  # building blocks
+        gt[d < 6.5] = 1  # sidewalk
+        gt[d < 4.0] = 0  # road
+        gt[(np.mod(px, 23.0) < 4.5) & (np.abs(d - 1.5) < 1.0)] = 6  # parked cars
+        gt[~fov] = 255
+        pred, conf = double(gt, i)
+        yield 0, i, pred, conf, gt, T, T, h
 
 
 def frames_of(ex, model, limit: int | None):
@@ -82,56 +118,19 @@ def frames_of(ex, model, limit: int | None):
             yield scene, f.index, pred, conf, gt, T_pred, T, ground_y_m
 
 
-def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--extract", default="/work/data/ex/test", help="extract directory (held-out test split)")
-    ap.add_argument("--model", default="double", help="'double' (noisy GT) or an exported .onnx")
-    ap.add_argument("--fusion-config", default=None, help="FusionConfig YAML (default: the defaults)")
-    ap.add_argument("--frames", type=int, default=None, help="at most this many frames per scene")
-    ap.add_argument("--out", default=str(REPO / "benchmarks" / "results" / "fusion.json"))
-    args = ap.parse_args(argv)
+def pct(a) -> dict:
+    a = np.asarray(a)
+    return {"p50": round(float(np.percentile(a, 50)), 3), "p95": round(float(np.percentile(a, 95)), 3),
+            "mean": round(float(a.mean()), 3)}
 
-    import cv2
 
-    from skyeye_core.data.extract import Extract
-    from skyeye_core.fusion import FusionScorer, LocalMap, NoisyGtConfig, load_fusion_config
-
-    cv2.setNumThreads(1)
-    ex = Extract(args.extract)
-    cfg = load_fusion_config(args.fusion_config)
-    t_start, load_start = time.perf_counter(), load_avg()
-    # ---- quality ----
-    scorer = FusionScorer(ex.grid, cfg)
-    scene_prev = None
-    frames = []
-    for scene, _i, pred, conf, gt, T_pred, T_gt, h in frames_of(ex, args.model, args.frames):
-        if scene_prev is not None and scene != scene_prev:
-            scorer.reset_maps()
-        scene_prev = scene
-        scorer.add(pred, conf, gt, T_pred, h, T_gt)
-        frames.append((scene, pred, conf, T_pred, h))
-    quality = scorer.result()
-    static = [n for n in ("road", "sidewalk", "building", "terrain")]
-    dynamic = [n for n in ("person", "two_wheeler", "car", "truck")]
-
-    def mean_of(res: dict, names: list[str]) -> float:
-        return round(float(np.mean([res["per_class"][n] for n in names])), 3)
-
-    quality["by_group"] = {
-        group: {half: {"single": mean_of(quality["single"][half], names), "fused_view": mean_of(quality["view"][half], names)}
-                for half in ("near", "far")}
-        for group, names in (("static", static), ("dynamic", dynamic))
-    }
-    # ---- speed and memory (the same frames, fusion only) ----
-    rss0 = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
-    lm = LocalMap(ex.grid, cfg)
-    nbytes0 = lm.nbytes
+def time_map(lm, frames, rss_box: dict):
+    """CPU ms of ``update`` and ``view`` per frame, and the cells each update touched."""
     upd, view, cells = [], [], []
     scene_prev = None
-    rss_warm = None
     for j, (scene, pred, conf, T_pred, h) in enumerate(frames):
         if j == 20:
-            rss_warm = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+            rss_box["warm"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
         if scene != scene_prev:
             lm.reset()
             scene_prev = scene
@@ -143,26 +142,123 @@ def main(argv=None) -> int:
         upd.append((c1 - c0) * 1e3)
         view.append((c2 - c1) * 1e3)
         cells.append(n)
-    rss1 = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+    return upd, view, cells
 
-    def pct(a):
-        a = np.asarray(a)
-        return {"p50": round(float(np.percentile(a, 50)), 3), "p95": round(float(np.percentile(a, 95)), 3),
-                "mean": round(float(a.mean()), 3)}
+
+def compare_maps(new, ref, frames) -> dict:
+    """Known cells that differ, classes that differ and the largest confidence difference over the drive."""
+    known_diff = class_diff = known = 0
+    conf_diff = 0.0
+    scene_prev = None
+    for scene, pred, conf, T_pred, h in frames:
+        if scene != scene_prev:
+            new.reset()
+            ref.reset()
+            scene_prev = scene
+        new.update(pred, conf, T_pred, h)
+        ref.update(pred, conf, T_pred, h)
+        a, b = new.view(), ref.view()
+        known_diff += int(np.count_nonzero(a.observed != b.observed))
+        k = b.observed
+        known += int(k.sum())
+        class_diff += int(np.count_nonzero(a.classes[k] != b.classes[k]))
+        same = k & (a.classes == b.classes)
+        if same.any():
+            conf_diff = max(conf_diff, float(np.abs(a.confidence[same] - b.confidence[same]).max()))
+    return {"known_cells_differ": known_diff, "class_differs_fraction": class_diff / max(1, known),
+            "max_confidence_diff": conf_diff, "known_cell_frames": known}
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--extract", default="/work/data/ex/test", help="extract directory (held-out test split)")
+    ap.add_argument("--model", default="double", help="'double' (noisy GT) or an exported .onnx")
+    ap.add_argument("--fusion-config", default=None, help="FusionConfig YAML (default: the defaults)")
+    ap.add_argument("--frames", type=int, default=None, help="at most this many frames per scene")
+    ap.add_argument("--out", default=str(REPO / "benchmarks" / "results" / "fusion.json"))
+    ap.add_argument("--cpu", type=int, default=0, help="pin the process to this CPU (one core)")
+    ap.add_argument("--reference", action="store_true", help="also time the pre-issue-19 map (tests/core/fusion)")
+    ap.add_argument("--speed-only", action="store_true", help="skip the quality scores")
+    args = ap.parse_args(argv)
+
+    import cv2
+
+    from skyeye_core.data.extract import Extract
+    from skyeye_core.fusion import FusionScorer, LocalMap, NoisyGtConfig, load_fusion_config
+    from skyeye_core.geometry import LITE_GRID
+
+    cv2.setNumThreads(1)
+    if hasattr(os, "sched_setaffinity"):
+        os.sched_setaffinity(0, {args.cpu})
+    synthetic = args.extract == "synthetic" or not Path(args.extract).is_dir()
+    if synthetic:
+        print(f"{args.extract}: no extract there; using the synthetic lite-grid drive", file=sys.stderr)
+        grid, source = LITE_GRID, synthetic_frames(args.frames or 200)
+    else:
+        ex = Extract(args.extract)
+        grid, source = ex.grid, frames_of(ex, args.model, args.frames)
+    cfg = load_fusion_config(args.fusion_config)
+    t_start, load_start = time.perf_counter(), load_avg()
+    # ---- quality ----
+    scorer = None if args.speed_only else FusionScorer(grid, cfg)
+    scene_prev = None
+    frames = []
+    for scene, _i, pred, conf, gt, T_pred, T_gt, h in source:
+        if scorer is not None:
+            if scene_prev is not None and scene != scene_prev:
+                scorer.reset_maps()
+            scorer.add(pred, conf, gt, T_pred, h, T_gt)
+        scene_prev = scene
+        frames.append((scene, pred, conf, T_pred, h))
+    quality = scorer.result() if scorer is not None else None
+    static = [n for n in ("road", "sidewalk", "building", "terrain")]
+    dynamic = [n for n in ("person", "two_wheeler", "car", "truck")]
+
+    def mean_of(res: dict, names: list[str]) -> float:
+        return round(float(np.mean([res["per_class"][n] for n in names])), 3)
+
+    if quality is not None:
+        quality["by_group"] = {
+            group: {half: {"single": mean_of(quality["single"][half], names),
+                           "fused_view": mean_of(quality["view"][half], names)} for half in ("near", "far")}
+            for group, names in (("static", static), ("dynamic", dynamic))
+        }
+    # ---- speed and memory (the same frames, fusion only) ----
+    rss0 = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+    lm = LocalMap(grid, cfg)
+    nbytes0 = lm.nbytes
+    rss_box: dict = {}
+    upd, view, cells = time_map(lm, frames, rss_box)
+    rss1 = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+    rss_warm = rss_box.get("warm")
+    reference = None
+    if args.reference:
+        sys.path.insert(0, str(REPO / "tests" / "core" / "fusion"))
+        from fusion_ref_local_map import RefLocalMap
+
+        ref = RefLocalMap(grid, cfg)
+        r_upd, r_view, _ = time_map(ref, frames, {})
+        differ = compare_maps(LocalMap(grid, cfg), RefLocalMap(grid, cfg), frames)
+        tot, r_tot = np.add(upd, view), np.add(r_upd, r_view)
+        reference = {"update_cpu_ms": pct(r_upd), "view_cpu_ms": pct(r_view), "frame_cpu_ms": pct(r_tot),
+                     "speedup_p50": round(float(np.percentile(r_tot, 50) / np.percentile(tot, 50)), 3),
+                     **differ}
 
     doc = {
         "date": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
         "machine": "2-core CPU dev box", "python": platform.python_version(),
         "load_avg_start": load_start, "load_avg_end": load_avg(),
         "command": " ".join(["benchmarks/bench_fusion.py", *(argv if argv is not None else sys.argv[1:])]),
-        "extract": str(args.extract), "scenes": sorted({s for s, *_ in frames}), "frames": len(frames),
+        "extract": "synthetic" if synthetic else str(args.extract), "scenes": sorted({s for s, *_ in frames}),
+        "frames": len(frames), "cpu_affinity": sorted(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else None,
         "model": args.model,
         "double": NoisyGtConfig().__dict__ if args.model == "double" else None,
         "fusion_config": {k: getattr(cfg, k) for k in cfg.__dataclass_fields__},
         "map_cells": lm.window.n, "map_cell_m": lm.window.cell_m,
         "quality": quality,
-        "speed_one_core": {"update_cpu_ms": pct(upd), "view_cpu_ms": pct(view), "cells_per_frame": pct(cells),
-                           "frames": len(upd)},
+        "speed_one_core": {"update_cpu_ms": pct(upd), "view_cpu_ms": pct(view),
+                           "frame_cpu_ms": pct(np.add(upd, view)), "cells_per_frame": pct(cells), "frames": len(upd)},
+        "reference_pre_issue19": reference,
         "memory": {"map_bytes_start": nbytes0, "map_bytes_end": lm.nbytes,
                    "rss_growth_kb_over_timed_run": int(rss1 - rss0),
                    "rss_growth_kb_after_frame_20": int(rss1 - rss_warm) if rss_warm is not None else None},
@@ -173,12 +269,21 @@ def main(argv=None) -> int:
     tmp.write_text(json.dumps(doc, indent=2) + "\n")
     os.replace(tmp, out)
     q = quality
-    print(f"frames {len(frames)}; single mIoU {q['single']['miou']:.2f} (near {q['single']['near']['miou']:.2f}, "
-          f"far {q['single']['far']['miou']:.2f}); fused map mIoU {q['miou']:.2f} on {q['observed_area_m2']:.0f} m2; "
-          f"fused view {q['view']['miou']:.2f} (near {q['view']['near']['miou']:.2f}, far {q['view']['far']['miou']:.2f})")
+    if q is not None:
+        print(f"frames {len(frames)}; single mIoU {q['single']['miou']:.2f} (near {q['single']['near']['miou']:.2f}, "
+              f"far {q['single']['far']['miou']:.2f}); fused map mIoU {q['miou']:.2f} on {q['observed_area_m2']:.0f} m2; "
+              f"fused view {q['view']['miou']:.2f} (near {q['view']['near']['miou']:.2f}, "
+              f"far {q['view']['far']['miou']:.2f})")
     print(f"update p50 {doc['speed_one_core']['update_cpu_ms']['p50']} ms, p95 {doc['speed_one_core']['update_cpu_ms']['p95']} "
           f"ms; view p50 {doc['speed_one_core']['view_cpu_ms']['p50']} ms; map {nbytes0 / 1e6:.1f} MB -> "
           f"{lm.nbytes / 1e6:.1f} MB; load {doc['load_avg_start']} -> {doc['load_avg_end']}; wrote {out}")
+    sp = doc["speed_one_core"]["frame_cpu_ms"]
+    print(f"frame (update + view) p50 {sp['p50']} ms, p95 {sp['p95']} ms on CPU {doc['cpu_affinity']}")
+    if reference is not None:
+        print(f"reference (pre-issue-19) frame p50 {reference['frame_cpu_ms']['p50']} ms, p95 "
+              f"{reference['frame_cpu_ms']['p95']} ms: speedup {reference['speedup_p50']}x; classes differ on "
+              f"{reference['class_differs_fraction']:.2e} of known cells, max confidence diff "
+              f"{reference['max_confidence_diff']:.1e}")
     return 0
 
 
