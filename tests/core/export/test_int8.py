@@ -1,8 +1,10 @@
 """int8 export (issue 19): the ONNX contract of fp32 kept, the geometry fp32, agreement with fp32, compare, errors.
 
-A random-init tiny network (small grid and image) is exported once and quantized on a 6-frame fixture extract.
+A random-init tiny network (small grid and image) is exported once (cached in pytest's cache directory under a key
+of the export sources) and quantized through the CLI on a 6-frame fixture extract.
 """
 
+import hashlib
 import json
 
 import numpy as np
@@ -49,21 +51,41 @@ def _frames(grid: GridSpec, n: int = 6) -> list[ArrayFrame]:
     return out
 
 
+EXPORT_SOURCES = ("skyeye_core/model", "skyeye_core/export/onnx_export.py", "skyeye_core/export/metadata.py",
+                  "skyeye_core/profiles", "skyeye_core/geometry")
+
+
+def _tiny_fp32(repo_root, cache_dir):
+    """The tiny random-init fp32 export, cached under a key of its sources (the export takes 20-90 s here)."""
+    h = hashlib.sha256(json.dumps(TINY, sort_keys=True).encode())
+    for rel in EXPORT_SOURCES:
+        root = repo_root / rel
+        for f in sorted([root] if root.is_file() else root.rglob("*")):
+            if f.suffix in (".py", ".yaml") and f.is_file():
+                h.update(str(f.relative_to(repo_root)).encode() + f.read_bytes())
+    path = cache_dir / f"tiny-random-{h.hexdigest()[:16]}.onnx"
+    if not path.exists():
+        import torch
+
+        from skyeye_core.export.onnx_export import export
+
+        for old in cache_dir.glob("tiny-random-*.onnx"):
+            old.unlink()
+        torch.set_num_threads(1)
+        profile = cache_dir / "tiny.yaml"
+        profile.write_text(yaml.safe_dump(TINY))
+        export(None, path, profile=str(profile), random_init=True)
+    return path
+
+
 @pytest.fixture(scope="module")
-def int8(tmp_path_factory):
+def int8(tmp_path_factory, pytestconfig, repo_root):
     """(fp32 path, int8 path, extract dir, report) of the tiny model; the int8 one made through the CLI."""
-    import torch
-
-    from skyeye_core.export.onnx_export import export
-
-    torch.set_num_threads(1)
     tmp = tmp_path_factory.mktemp("int8")
-    profile = tmp / "tiny.yaml"
-    profile.write_text(yaml.safe_dump(TINY))
     grid = GridSpec(**TINY["grid"])
     ex = write_extract(tmp / "ex", make_K(120.0, 120.0, 80.0, 60.0), make_T(R_BASE_CAM_OPTICAL, [0.0, 0.0, 1.5]),
                        _frames(grid), grid=grid)
-    fp32 = export(None, tmp / "tiny.onnx", profile=str(profile), random_init=True)
+    fp32 = _tiny_fp32(repo_root, pytestconfig.cache.mkdir("skyeye_int8_tiny"))
     out = tmp / "tiny_int8.onnx"
     assert main(["export", "--int8", "--from-onnx", str(fp32), "--calibrate", str(ex), "--calib-frames", "4",
                  "--out", str(out)]) == 0
