@@ -110,7 +110,9 @@ def test_lit_voxel_appears_in_fv_where_it_projects():
     assert (u_f, v_f) == (3, 3)
     uv, _ = project(K, p)  # (27.5, 27.5) in the image
     v_i, u_i = np.unravel_index(full[0, 0].argmax().item(), (48, 80))
-    assert abs(u_i - uv[0, 0]) <= 0.5 and abs(v_i - uv[0, 1]) <= 0.5
+    # A feature-pixel centre is an image half-pixel (8 u_f + 3.5): the peak lies exactly between image
+    # pixels 27 and 28, the argmax is a tie that rounding breaks, and either neighbour is right.
+    assert u_i in (27, 28) and v_i in (27, 28) and np.allclose(uv[0], [27.5, 27.5])
 
 
 def test_warp_identity_is_identity():
