@@ -8,7 +8,7 @@ each scenario gets a fresh node process. Measured:
 * throughput: semantic grids per second while the camera publishes at ``rate_hz``;
 * from the node's /diagnostics: stamp -> publish latency, ``OnnxBevModel.run`` time and the node's
   own overhead (conversion + CameraInfo match + resize + grid/colour encoding + publish), p50/p95;
-  frames dropped as stale;
+  frames dropped (busy: replaced while the model ran; stale: out of order);
 * peak RSS of the node process (VmHWM);
 * the overhead parts in isolation (no DDS), at the same sizes.
 
@@ -178,7 +178,7 @@ def run_scenario(ctx, model: Path, name: str, wh: tuple[int, int], rate_hz: floa
             "e2e_latency_ms": {"p50": pct(lat_ms, 50), "p95": pct(lat_ms, 95), "max": round(max(lat_ms), 2) if lat_ms else None},
             "node_diagnostics": {k: d.get(k) for k in (
                 "frames_received", "input_rate_hz", "latency_p50_ms", "latency_p95_ms", "inference_p50_ms", "inference_p95_ms", "node_overhead_p50_ms",
-                "node_overhead_p95_ms", "node_overhead_cpu_p50_ms", "node_overhead_cpu_p95_ms", "frames_dropped_stale", "frames_rejected", "frames_published", "provider")},
+                "node_overhead_p95_ms", "node_overhead_cpu_p50_ms", "node_overhead_cpu_p95_ms", "frames_dropped_busy", "frames_dropped_stale", "frames_rejected", "frames_published", "provider")},
             "node_peak_rss_mb": round(rss, 1),
         }
         print(f"{name}: {json.dumps(res)}", flush=True)

@@ -48,9 +48,12 @@ FUSED_MAP_TOPIC = "bev/fused_map"
 FUSED_COSTMAP_TOPIC = "bev/fused_costmap"
 DIAGNOSTICS_TOPIC = "/diagnostics"
 
-# Inputs: best effort, depth 1, so stale frames are dropped in DDS and never queue.
+# Inputs: best effort, keep last 5. Not depth 1: a DDS history overwrite is silent (nothing counts it), and a
+# starved executor let it swallow frames unseen; with 5, the callbacks (microseconds each) hand every frame to the
+# one-frame slot, where a frame replaced while the worker is busy is counted (``frames_dropped_busy``). Latency is
+# still set by the slot (the worker always takes the newest frame), not by this queue.
 SENSOR_QOS = QoSProfile(
-    history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.BEST_EFFORT,
+    history=HistoryPolicy.KEEP_LAST, depth=5, reliability=ReliabilityPolicy.BEST_EFFORT,
     durability=DurabilityPolicy.VOLATILE,
 )
 # Maps: reliable + transient_local, depth 1 (REP-2003; RViz Map display and nav2 subscribe so).
@@ -69,6 +72,10 @@ ODOM_QOS = QoSProfile(
     history=HistoryPolicy.KEEP_LAST, depth=50, reliability=ReliabilityPolicy.BEST_EFFORT,
     durability=DurabilityPolicy.VOLATILE,
 )
+
+# This many image stamps in a row older than the newest one = the camera's clock went back (a restarted driver,
+# a looped bag): start over from there. A single older stamp is an out-of-order frame, dropped as ``stale``.
+STALE_RESTART_FRAMES = 3
 
 _SUCCESS = TransitionCallbackReturn.SUCCESS
 _FAILURE = TransitionCallbackReturn.FAILURE
@@ -92,6 +99,12 @@ class SkyEyeBevNode(LifecycleNode):
         self._slot: LatestSlot[Frame] = LatestSlot()
         self._cache = InfoCache(maxlen=10, topic=self.resolve_topic_name(INFO_TOPIC))
         self._rejects = RejectLog(self.get_logger().error, period_s=5.0)
+        # Through a lambda: rclpy refuses two severities from one call site (RejectLog.report's), so the warning
+        # must come from here.
+        self._drop_log = RejectLog(lambda m: self.get_logger().warning(m), period_s=5.0, prefix="frame dropped")
+        self._newest_in_ns: int | None = None  # newest image stamp handed to the slot
+        self._stale_run = 0  # consecutive image stamps older than that
+        self._last_seq: int | None = None  # publication sequence number of the last image
         self._worker: Worker | None = None
         self._pubs: dict = {}
         self._subs: list = []
@@ -188,8 +201,8 @@ class SkyEyeBevNode(LifecycleNode):
             topic, msg_type, to_frame = self.compressed_topic(), CompressedImage, frame_from_compressed
         else:
             topic, msg_type, to_frame = self.resolve_topic_name(IMAGE_TOPIC), Image, frame_from_image
-        self._subs.append(self.create_subscription(
-            msg_type, topic, lambda m: self._on_image(m, topic, to_frame), SENSOR_QOS,
+        self._subs.append(self.create_subscription(  # two arguments: rclpy passes the message info too
+            msg_type, topic, lambda m, info: self._on_image(m, topic, to_frame, info), SENSOR_QOS,
             qos_overriding_options=qos_opts()))
         if p.intrinsics_source == "camera_info":
             self._subs.append(self.create_subscription(
@@ -246,6 +259,9 @@ class SkyEyeBevNode(LifecycleNode):
         for sub in self._subs:
             self.destroy_subscription(sub)
         self._subs.clear()
+        if self._slot.clear():  # before the worker closes the slot, so the waiting frame is counted
+            self.stats.frame_dropped("shutdown")
+        self._newest_in_ns, self._stale_run, self._last_seq = None, 0, None
         if self._diag_timer is not None:
             self.destroy_timer(self._diag_timer)
             self._diag_timer = None
@@ -267,7 +283,8 @@ class SkyEyeBevNode(LifecycleNode):
         self._fusion = None
 
     # ---- callbacks (executor thread): convert and hand over, nothing else -----------
-    def _on_image(self, msg, topic: str, to_frame) -> None:
+    def _on_image(self, msg, topic: str, to_frame, info: dict | None = None) -> None:
+        self._count_gap(info, topic)
         self.stats.frame_received()
         try:
             frame = to_frame(msg, topic)
@@ -277,8 +294,43 @@ class SkyEyeBevNode(LifecycleNode):
         except Exception as exc:  # noqa: BLE001
             self._reject("internal", f"{topic}: {type(exc).__name__}: {exc}")
             return
+        if self._out_of_order(frame, topic):
+            return
         if self._slot.put(frame):
-            self.stats.frame_dropped()
+            self.stats.frame_dropped("busy")
+            self._drop_log.report("busy", f"{topic}: a frame waiting for the model was replaced by a newer one "
+                                          "(the camera is faster than the node; the newest frame is served)")
+
+    def _out_of_order(self, frame: Frame, topic: str) -> bool:
+        """True (counted as ``stale``) for an image stamped before the newest one already accepted."""
+        newest = self._newest_in_ns
+        if newest is not None and frame.stamp_ns < newest:
+            self._stale_run += 1
+            if self._stale_run < STALE_RESTART_FRAMES:
+                self.stats.frame_dropped("stale")
+                self._drop_log.report("stale", f"{topic}: stamp {frame.stamp_ns / 1e9:.6f} is "
+                                               f"{(newest - frame.stamp_ns) / 1e6:.1f} ms before the newest frame's "
+                                               "(out of order)")
+                return True
+            self.get_logger().warning(f"{topic}: {self._stale_run} image stamps in a row went back by up to "
+                                      f"{(newest - frame.stamp_ns) / 1e9:.3f} s (camera restarted or bag looped?); "
+                                      "starting over from this stamp")
+        self._newest_in_ns, self._stale_run = frame.stamp_ns, 0
+        return False
+
+    def _count_gap(self, info: dict | None, topic: str) -> None:
+        """Images the camera published that never reached this callback (lost in transport, or overwritten in
+        the subscription's DDS history while the executor was held up): gaps in the publication sequence number.
+        Counted only with one publisher on the topic (the numbers are per publisher; rclpy gives no publisher
+        id) and where the middleware reports them (Fast DDS does; 0 or None = unsupported)."""
+        seq = info.get("publication_sequence_number") if info else None
+        if not seq or seq >= 2**63:
+            return
+        last, self._last_seq = self._last_seq, int(seq)
+        if last is not None and seq > last + 1 and self.count_publishers(topic) <= 1:
+            self.stats.messages_lost(seq - last - 1)
+            self._drop_log.report("lost", f"{topic}: {seq - last - 1} image(s) published by the camera never reached "
+                                          "the node (lost in transport or overwritten in the DDS queue)")
 
     def _on_camera_info(self, msg) -> None:
         self._cache.add(intrinsics_from_camera_info(msg, rectified=self.params.rectified))

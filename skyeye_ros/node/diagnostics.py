@@ -5,6 +5,11 @@
 ``diagnostic_msgs/DiagnosticArray`` (ros-conventions.md section 3.6: input rate, output rate,
 frames dropped as stale, frames rejected as bad, p50/p95 latency from stamp to publish, the
 ONNX provider).
+
+Every frame the image callback sees is counted once in ``frames_received`` and ends in exactly one of
+``frames_published``, ``frames_dropped_<busy|stale|shutdown>`` or ``rejected_<reason>``; the at most two frames
+between (one waiting in the slot, one in the worker) are ``frames_in_flight``, so in every snapshot
+``frames_received == frames_published + frames_dropped + frames_in_flight``.
 """
 
 from __future__ import annotations
@@ -18,7 +23,14 @@ import numpy as np
 
 from .rejects import REASONS
 
-__all__ = ["NodeStats", "StatsSnapshot", "diagnostic_array"]
+__all__ = ["DROP_REASONS", "NodeStats", "StatsSnapshot", "diagnostic_array"]
+
+# Why a good frame was not run (``frames_dropped_<reason>``); bad input is ``rejected_<reason>`` (rejects.REASONS).
+DROP_REASONS: tuple[str, ...] = (
+    "busy",  # replaced in the one-frame slot by a newer frame while the worker was running the model
+    "stale",  # stamp older than a frame already taken (out of order); the newer frame was served
+    "shutdown",  # waiting in the slot when the node was deactivated
+)
 
 
 class StatsSnapshot(dict):
@@ -48,10 +60,12 @@ class NodeStats:
         with self._lock:
             self.received = 0
             self.processed = 0
-            self.dropped = 0
+            self.drops: Counter = Counter()
+            self.lost_before_node = 0
             self.rejected: Counter = Counter()
             self.last_rejection = ""
             self._rejected_at_last_report = 0
+            self._odd_at_last_report = 0
             self._in_times: deque = deque()
             self._out_times: deque = deque()
             self._latency_ms: deque = deque(maxlen=self._keep)
@@ -65,9 +79,27 @@ class NodeStats:
             self.received += 1
             self._in_times.append(self._clock())
 
-    def frame_dropped(self) -> None:
+    @property
+    def dropped(self) -> int:
+        """Good frames not run, all reasons (:data:`DROP_REASONS`)."""
         with self._lock:
-            self.dropped += 1
+            return sum(self.drops.values())
+
+    def frame_dropped(self, reason: str = "busy") -> None:
+        if reason not in DROP_REASONS:
+            raise ValueError(f"unknown drop reason {reason!r}; expected one of {DROP_REASONS}")
+        with self._lock:
+            self.drops[reason] += 1
+
+    def messages_lost(self, count: int) -> None:
+        """Images published that never reached the node's callback (not in ``frames_received``)."""
+        with self._lock:
+            self.lost_before_node += int(count)
+
+    def accounted(self) -> bool:
+        """True when no frame is in flight: every frame received was published, dropped or rejected."""
+        with self._lock:
+            return self.received == self.processed + sum(self.drops.values()) + sum(self.rejected.values())
 
     def frame_rejected(self, reason: str, message: str) -> None:
         with self._lock:
@@ -107,8 +139,12 @@ class NodeStats:
             snap["output_rate_hz"] = round(self._rate(self._out_times, now), 2)
             snap["frames_received"] = self.received
             snap["frames_published"] = self.processed
-            snap["frames_dropped_stale"] = self.dropped
             total_rejected = sum(self.rejected.values())
+            total_dropped = sum(self.drops.values())
+            snap["frames_dropped"] = total_dropped + total_rejected
+            snap["frames_in_flight"] = self.received - self.processed - total_dropped - total_rejected
+            for reason in DROP_REASONS:
+                snap[f"frames_dropped_{reason}"] = self.drops.get(reason, 0)
             snap["frames_rejected"] = total_rejected
             for reason in REASONS:
                 snap[f"rejected_{reason}"] = self.rejected.get(reason, 0)
@@ -120,13 +156,20 @@ class NodeStats:
             snap["node_overhead_p95_ms"] = round(self._pct(self._overhead_ms, 95), 2)
             snap["node_overhead_cpu_p50_ms"] = round(self._pct(self._overhead_cpu_ms, 50), 2)
             snap["node_overhead_cpu_p95_ms"] = round(self._pct(self._overhead_cpu_ms, 95), 2)
+            snap["frames_lost_before_node"] = self.lost_before_node
+            snap["latency_frames"] = len(self._latency_ms)
             snap["last_rejection"] = self.last_rejection
             new_rejections = total_rejected - self._rejected_at_last_report
             self._rejected_at_last_report = total_rejected
+            odd = self.drops.get("stale", 0) + self.lost_before_node
+            new_odd, self._odd_at_last_report = odd - self._odd_at_last_report, odd
             had_input = bool(self._in_times)
         snap.update(extra or {})
         if new_rejections:
             snap.level, snap.message = 1, f"{new_rejections} frame(s) rejected since the last report: {snap['last_rejection']}"
+        elif new_odd:
+            snap.level, snap.message = 1, (f"{new_odd} frame(s) out of order or lost before reaching the node "
+                                           "since the last report")
         elif not had_input:
             snap.level, snap.message = 1, "no input frames"
         else:

@@ -47,10 +47,13 @@ class RejectLog:
         log: callable taking one message string (e.g. ``node.get_logger().error``).
         period_s: at most one line per reason per ``period_s`` seconds.
         clock: monotonic clock in seconds (injectable for tests).
+        prefix: start of every line (``frame dropped`` for the drop log).
     """
 
-    def __init__(self, log: Callable[[str], object], period_s: float = 5.0, clock: Callable[[], float] = time.monotonic):
+    def __init__(self, log: Callable[[str], object], period_s: float = 5.0, clock: Callable[[], float] = time.monotonic,
+                 prefix: str = "frame rejected"):
         self._log = log
+        self._prefix = prefix
         self._period_s = float(period_s)
         self._clock = clock
         self._lock = threading.Lock()
@@ -68,5 +71,5 @@ class RejectLog:
             n = self._suppressed.pop(reason, 0)
             self._last_s[reason] = now
         suffix = f" ({n} more like this in the last {now - last:.1f} s)" if n and last is not None else ""
-        self._log(f"frame rejected [{reason}]: {message}{suffix}")
+        self._log(f"{self._prefix} [{reason}]: {message}{suffix}")
         return True

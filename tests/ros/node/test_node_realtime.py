@@ -1,5 +1,6 @@
-"""A 30 Hz camera into a ~100 ms model: outputs stay fresh (latest-slot, never a queue), the
-stale frames are counted as dropped, and the QoS of every endpoint is what the design says."""
+"""A camera faster than the model (30 Hz into ~100 ms, 10 Hz into ~150 ms): outputs stay fresh (latest slot,
+never a queue), every frame not run is counted with its reason (``busy``), the node reports its latency and
+model-time percentiles, and the QoS of every endpoint is what the design says."""
 
 from __future__ import annotations
 
@@ -11,7 +12,7 @@ import pytest
 
 rclpy = pytest.importorskip("rclpy")
 
-from node_harness import Probe, image_msg, info_msg, stamp, stamp_ns, wait_until  # noqa: E402
+from node_harness import Probe, image_msg, info_msg, stamp, stamp_ns  # noqa: E402
 from node_models import TEST_IMAGE_WH, make_known_model, make_slow_model  # noqa: E402
 from rclpy.qos import DurabilityPolicy, ReliabilityPolicy  # noqa: E402
 
@@ -19,13 +20,14 @@ from skyeye_core.geometry import make_K  # noqa: E402
 
 W, H = TEST_IMAGE_WH
 K_TEST = make_K(40.0, 40.0, 31.5, 15.5)
-RATE_HZ = 30.0
-NUM_FRAMES = 90
 BASE_SEC = 1000
 
 
-def test_30hz_into_a_100ms_model_gives_bounded_lag_and_counts_dropped_frames(ros, tmp_path):
-    model, model_ms = make_slow_model(tmp_path / "slow.onnx", target_ms=100.0)
+@pytest.mark.parametrize(("RATE_HZ", "NUM_FRAMES", "target_ms"), [(30.0, 90, 100.0), (10.0, 40, 150.0)],
+                         ids=["30hz_100ms", "10hz_150ms"])
+def test_a_camera_faster_than_the_model_gives_bounded_lag_and_counts_dropped_frames(ros, tmp_path, RATE_HZ,
+                                                                                    NUM_FRAMES, target_ms):
+    model, model_ms = make_slow_model(tmp_path / "slow.onnx", target_ms=target_ms)
     ns = ros.namespace("realtime")
     node = ros.bev_node(ns, {"model": str(model), "num_threads": 1, "diagnostics_period_s": 0.5})
     probe = Probe(ros, ns, node.get_fully_qualified_name())
@@ -68,14 +70,21 @@ def test_30hz_into_a_100ms_model_gives_bounded_lag_and_counts_dropped_frames(ros
         third = max(1, len(lags) // 3)
         assert np.mean(lags[-third:]) <= np.mean(lags[:third]) + 8, f"lag grows over time: {lags}"
 
-        diag = probe.latest_diagnostics(lambda d: int(d["frames_dropped_stale"]) > 0 and int(d["frames_published"]) > 0)
-        assert int(diag["frames_dropped_stale"]) > 0 and float(diag["input_rate_hz"]) >= 0.0
-        assert float(diag["latency_p95_ms"]) > 0.0
-        # Every frame the node received is accounted for: published, dropped as stale or rejected.
+        # The node's own report once every frame is accounted for: each one published or dropped with a reason.
+        # (A frame the DDS queue lost while the executor was held up on a loaded box never reached the callback:
+        # the node counts it from the publication sequence numbers, in frames_lost_before_node.)
+        diag = probe.latest_diagnostics(lambda d: d["frames_in_flight"] == "0" and int(d["frames_received"])
+                                        + int(d["frames_lost_before_node"]) == NUM_FRAMES)
+        assert int(diag["frames_published"]) == len(outputs)
+        assert int(diag["frames_published"]) + int(diag["frames_dropped"]) == int(diag["frames_received"])
+        assert int(diag["frames_dropped_busy"]) > 0, "a camera faster than the model must drop frames as busy"
+        assert int(diag["frames_dropped"]) == int(diag["frames_dropped_busy"])  # nothing stale, nothing rejected
+        for key in ("latency_p50_ms", "latency_p95_ms", "inference_p50_ms", "inference_p95_ms"):
+            assert float(diag[key]) > 0.0, key
+        assert float(diag["latency_p95_ms"]) >= float(diag["latency_p50_ms"])
+        assert float(diag["inference_p50_ms"]) >= 0.3 * model_ms  # the model time, measured in the worker
         s = node.stats
-        assert wait_until(lambda: s.received == s.processed + s.dropped + sum(s.rejected.values()), 5.0), (
-            s.received, s.processed, s.dropped, dict(s.rejected))
-        assert s.processed == len(outputs)
+        assert s.accounted() and s.processed == len(outputs)
     finally:
         probe.destroy(ros)
         ros.remove(node)

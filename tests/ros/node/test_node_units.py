@@ -235,17 +235,48 @@ def test_stats_rates_percentiles_and_level():
         now[0] = i * 0.1
         stats.frame_received()
         stats.frame_published(latency_ms=float(10 * (i + 1)), inference_ms=5.0, overhead_ms=1.0)
-    stats.frame_dropped()
     snap = stats.snapshot()
     assert snap["input_rate_hz"] == pytest.approx(10.0) and snap["output_rate_hz"] == pytest.approx(10.0)
-    assert snap["latency_p50_ms"] == pytest.approx(60.0) and snap["frames_dropped_stale"] == 1
-    assert snap.level == 0
+    stats.frame_received()
+    stats.frame_dropped("busy")
+    snap = stats.snapshot()
+    assert snap["latency_p50_ms"] == pytest.approx(60.0) and snap["frames_dropped_busy"] == 1
+    assert snap["frames_dropped_stale"] == 0 and snap["frames_dropped"] == 1 and snap["frames_in_flight"] == 0
+    assert snap.level == 0  # busy drops are normal when the camera is faster than the model
+    stats.frame_received()
     stats.frame_rejected("image", "/cam/image: unsupported encoding 'bayer_rggb8'")
     snap = stats.snapshot()
     assert snap.level == 1 and snap["rejected_image"] == 1 and "bayer_rggb8" in snap.message
+    assert snap["frames_received"] == 13 and snap["frames_dropped"] == 2 and snap["frames_in_flight"] == 0
     assert stats.snapshot().level == 0  # only new rejections warn
     now[0] = 100.0
     assert stats.snapshot()["input_rate_hz"] == 0.0 and not math.isnan(stats.snapshot()["latency_p50_ms"])
+
+
+def test_every_received_frame_ends_in_exactly_one_counter():
+    stats = NodeStats()
+    for _ in range(7):
+        stats.frame_received()
+    assert stats.snapshot()["frames_in_flight"] == 7 and not stats.accounted()
+    stats.frame_published(10.0, 5.0, 1.0)
+    stats.frame_dropped("busy")
+    stats.frame_dropped("stale")
+    stats.frame_dropped("shutdown")
+    stats.frame_rejected("no_camera_info", "no info")
+    stats.frame_rejected("size_mismatch", "96x32 vs 64x32")
+    snap = stats.snapshot()
+    assert snap["frames_in_flight"] == 1 and snap["frames_dropped"] == 5 and snap["frames_rejected"] == 2
+    assert snap.level == 1 and "rejected" in snap.message
+    stats.frame_published(12.0, 5.0, 1.0)
+    snap = stats.snapshot()
+    assert stats.accounted() and snap["frames_received"] == snap["frames_published"] + snap["frames_dropped"]
+    assert snap["latency_frames"] == 2 and snap["inference_p50_ms"] == pytest.approx(5.0)
+    stats.snapshot()
+    stats.messages_lost(3)
+    snap = stats.snapshot()
+    assert snap["frames_lost_before_node"] == 3 and snap.level == 1 and "lost before reaching the node" in snap.message
+    with pytest.raises(ValueError, match="unknown drop reason"):
+        stats.frame_dropped("tired")
 
 
 # ---- launch file ---------------------------------------------------------------------------------
