@@ -6,13 +6,26 @@ the replay's node parameter file, ``model``, ``image_transport`` and ``num_threa
 localhost. This module is the one place outside ``skyeye_ros/node`` that imports rclpy, and only inside
 :func:`play_through_node` (offline replay never loads it).
 
-Sequence: wait until the node subscribes to the image and CameraInfo topics (the node exiting or not subscribing
-within ``timeout_s`` is an InputError naming the last line of its log); warm up by sending the first frame once a
-second until its ``bev/semantic_grid`` arrives (the first inference of a session is slow; none within
-``timeout_s`` = "the node never answered"); then publish every frame's CameraInfo and image, serialised as in
-the bag, at the recorded rate (frame k at ``t0 + (stamp_k - stamp_0) / rate``), and record every output message
-raw. A frame whose semantic grid never arrives counts as dropped (the node keeps only the newest frame, so it
-drops frames when inference is slower than the camera).
+Sequence: wait until discovery has matched both directions (the player's image and CameraInfo publishers see the
+node's subscriptions, and the recorder's subscriptions see the node's three output publishers and /diagnostics;
+the node exiting or not matching within ``timeout_s`` is an InputError naming the last line of its log); warm up
+by sending the first frame, stamped 1 s before it, once a second until its ``bev/semantic_grid`` arrives (the
+first inference of a session is slow; none within ``timeout_s`` = "the node never answered"); take the node's
+counters once every warm-up copy is accounted for; then publish every frame's CameraInfo and image, serialised as
+in the bag, at the recorded rate (frame k at ``t0 + (stamp_k - stamp_0) / rate``), record every output message raw,
+and wait until the node's counters account for every frame sent.
+
+Lossless on purpose: the node's camera subscriptions are made reliable with a deep history and its output
+publishers get a deep history (``qos_overrides``). Measured cause of the old intermittent one-frame loss
+(2026-12, load 9, 4 of 20 playbacks at 1x): the node's depth-1 histories. An output grid whose first DDS
+transmission was lost (a loaded box) was replaced in the node's depth-1 writer history by the next frame's
+before it could be resent, so the recorder never got it although the node counted it published (3 of 4); an
+input image was overwritten in the depth-1 reader history while the node's executor was starved (1 of 4, the node
+never saw it). With the deep histories: 0 of 20.
+
+A frame without a semantic grid is dropped; ``LiveResult.node`` has the node's own count of why (``busy``: a newer
+frame replaced it while the model ran; ``stale``; ``rejected_<reason>``), and ``unaccounted`` the frames no counter
+explains (sent but never received by the node, or published but never recorded): 0 unless DDS lost them.
 """
 
 from __future__ import annotations
@@ -36,7 +49,9 @@ from skyeye_core.errors import InputError
 from .grids import COLOR_TOPIC, OCCUPANCY_TOPIC, SEMANTIC_TOPIC
 from .inputs import ReplayInputs, iter_frames
 
-__all__ = ["LiveResult", "play_through_node", "node_command", "replay_domain_id"]
+__all__ = ["LiveResult", "play_through_node", "node_command", "replay_domain_id", "HISTORY_DEPTH"]
+
+HISTORY_DEPTH = 100  # of the node's camera subscriptions and output publishers during a replay (and the player's)
 
 
 @dataclass
@@ -47,6 +62,11 @@ class LiveResult:
         outputs: ``{stamp_ns: {bag topic: CDR bytes}}`` (bag topics ``/bev/semantic_grid`` ...).
         latency_ms: ``{stamp_ns: ms}`` from publishing the image to receiving its semantic grid.
         published: frames published (warm-up not counted); ``dropped`` = published frames without a grid.
+        node: the node's counters over the playback (its ``/diagnostics`` after minus before): ``frames_received``,
+            ``frames_published``, ``frames_dropped_<busy|stale|shutdown>``, ``rejected_<reason>``,
+            ``frames_lost_before_node``; empty when the node published no diagnostics.
+        dropped_by_reason: ``{reason: frames}`` of the dropped frames by the node's count (non-zero only).
+        unaccounted: dropped frames no counter of the node explains (never received, or published but not recorded).
         wall_s: playback wall time; ``node_log``: the tail of the node's log.
     """
 
@@ -54,6 +74,9 @@ class LiveResult:
     latency_ms: dict[int, float] = field(default_factory=dict)
     published: int = 0
     dropped: int = 0
+    node: dict[str, int] = field(default_factory=dict)
+    dropped_by_reason: dict[str, int] = field(default_factory=dict)
+    unaccounted: int = 0
     wall_s: float = 0.0
     node_log: str = ""
 
@@ -75,6 +98,67 @@ def _stamp_of_cdr(raw: bytes) -> int:
     little = raw[1] & 1
     sec, nsec = struct.unpack_from("<iI" if little else ">iI", raw, 4)
     return int(sec) * 1_000_000_000 + int(nsec)
+
+
+def _with_stamp(raw: bytes, stamp_ns: int) -> bytes:
+    """A copy of the CDR message ``raw`` (a std_msgs/Header first) with ``header.stamp`` = ``stamp_ns``."""
+    out = bytearray(raw)
+    little = raw[1] & 1
+    struct.pack_into("<iI" if little else ">iI", out, 4, stamp_ns // 1_000_000_000, stamp_ns % 1_000_000_000)
+    return bytes(out)
+
+
+# The node's counters replay reads from its /diagnostics (bev_node: "<name>: bev inference").
+_COUNTERS = ("frames_received", "frames_published", "frames_dropped_busy", "frames_dropped_stale",
+             "frames_dropped_shutdown", "frames_in_flight", "frames_lost_before_node")
+_WARMUP_BACK_NS = 1_000_000_000  # the warm-up frame is stamped this much before the first frame
+
+
+class _Diagnostics:
+    """The newest counters of the node's ``bev inference`` diagnostics status (executor thread)."""
+
+    def __init__(self) -> None:
+        self.lock = threading.Lock()
+        self.values: dict[str, int] = {}
+        self.count = 0
+
+    def on_msg(self, msg) -> None:
+        for status in msg.status:
+            if status.name.endswith(": bev inference"):
+                vals = {}
+                for kv in status.values:
+                    if kv.key in _COUNTERS or kv.key.startswith("rejected_"):
+                        try:
+                            vals[kv.key] = int(kv.value)
+                        except ValueError:
+                            pass
+                with self.lock:
+                    self.values, self.count = vals, self.count + 1
+
+    def get(self) -> tuple[int, dict[str, int]]:
+        with self.lock:
+            return self.count, dict(self.values)
+
+    def settled(self, min_received: int, after: int = 0) -> dict[str, int] | None:
+        """The counters once a report newer than number ``after`` shows ``min_received`` frames, none in flight."""
+        count, vals = self.get()
+        if count > after and vals.get("frames_received", -1) >= min_received and vals.get("frames_in_flight") == 0:
+            return vals
+        return None
+
+
+def _delta(after: dict[str, int], before: dict[str, int]) -> dict[str, int]:
+    return {k: v - before.get(k, 0) for k, v in after.items() if k != "frames_in_flight"}
+
+
+def _drop_reasons(node: dict[str, int]) -> dict[str, int]:
+    """``{busy|stale|shutdown|lost_before_node|<reject reason>: frames}`` (non-zero) from the node's counter deltas."""
+    out = {"lost_before_node": node["frames_lost_before_node"]} if node.get("frames_lost_before_node") else {}
+    for key, n in node.items():
+        for prefix in ("frames_dropped_", "rejected_"):
+            if key.startswith(prefix) and n:
+                out[key[len(prefix):]] = n
+    return out
 
 
 def _tail(path: Path, lines: int = 15) -> str:
@@ -142,6 +226,7 @@ def play_through_node(reader, inp: ReplayInputs, grid, model: str | Path, params
     """
     try:
         import rclpy
+        from diagnostic_msgs.msg import DiagnosticArray
         from nav_msgs.msg import OccupancyGrid
         from rclpy.context import Context
         from rclpy.executors import SingleThreadedExecutor
@@ -160,11 +245,15 @@ def play_through_node(reader, inp: ReplayInputs, grid, model: str | Path, params
         args += ["--params-file", str(params_file)]
     args += ["-p", f"model:={Path(model).resolve()}", "-p", f"image_transport:={'compressed' if inp.compressed else 'raw'}",
              "-p", f"num_threads:={int(num_threads)}", "-r", f"__ns:={ns}"]
-    # A recording is played losslessly: the node's camera subscriptions are made reliable (its default is
-    # best-effort, which may lose fragments of large images even on localhost).
+    # A recording is played losslessly (module docstring): the node's camera subscriptions reliable with a deep
+    # history, its output publishers with a deep history (a reliable writer can only resend what it still holds).
     img_topic = f"{ns}/image/compressed" if inp.compressed else f"{ns}/image"
     for topic in (img_topic, f"{ns}/camera_info"):
-        args += ["-p", f"qos_overrides.{topic}.subscription.reliability:=reliable"]
+        args += ["-p", f"qos_overrides.{topic}.subscription.reliability:=reliable",
+                 "-p", f"qos_overrides.{topic}.subscription.depth:={HISTORY_DEPTH}"]
+    for rel in ("bev/semantic_grid", "bev/occupancy_grid", "bev/color"):
+        args += ["-p", f"qos_overrides.{ns}/{rel}.publisher.depth:={HISTORY_DEPTH}"]
+    args += ["-p", "diagnostics_period_s:=0.2"]
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
                PYTHONUNBUFFERED="1", RCUTILS_LOGGING_BUFFERED_STREAM="0")
     log_file = Path(tempfile.mkstemp(prefix="skyeye_replay_node_", suffix=".log")[1])
@@ -178,16 +267,18 @@ def play_through_node(reader, inp: ReplayInputs, grid, model: str | Path, params
         proc = subprocess.Popen(node_command() + args, env=env, stdout=log_fh, stderr=subprocess.STDOUT, text=True)
     try:
         node = Node("skyeye_replay_player", namespace=ns, context=ctx)
-        qos_in = QoSProfile(depth=5, reliability=ReliabilityPolicy.RELIABLE)
+        qos_in = QoSProfile(depth=HISTORY_DEPTH, reliability=ReliabilityPolicy.RELIABLE)
         img_type = CompressedImage if inp.compressed else Image
         pub_img = node.create_publisher(img_type, img_topic, qos_in)
         pub_info = node.create_publisher(CameraInfo, f"{ns}/camera_info", qos_in)
         rec = _Recorder()
-        qos_out = QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE)
-        for rel, bag_topic, mtype in (("bev/semantic_grid", SEMANTIC_TOPIC, OccupancyGrid),
-                                      ("bev/occupancy_grid", OCCUPANCY_TOPIC, OccupancyGrid),
-                                      ("bev/color", COLOR_TOPIC, Image)):
-            node.create_subscription(mtype, f"{ns}/{rel}", rec.callback(bag_topic), qos_out, raw=True)
+        diag = _Diagnostics()
+        qos_out = QoSProfile(depth=HISTORY_DEPTH, reliability=ReliabilityPolicy.RELIABLE)
+        rec_subs = [node.create_subscription(mtype, f"{ns}/{rel}", rec.callback(bag_topic), qos_out, raw=True)
+                    for rel, bag_topic, mtype in (("bev/semantic_grid", SEMANTIC_TOPIC, OccupancyGrid),
+                                                  ("bev/occupancy_grid", OCCUPANCY_TOPIC, OccupancyGrid),
+                                                  ("bev/color", COLOR_TOPIC, Image))]
+        rec_subs.append(node.create_subscription(DiagnosticArray, "/diagnostics", diag.on_msg, QoSProfile(depth=50)))
         executor.add_node(node)
         def spin() -> None:
             while not stop.is_set():
@@ -201,23 +292,37 @@ def play_through_node(reader, inp: ReplayInputs, grid, model: str | Path, params
             state = f"exited with status {code}" if code is not None else "is running"
             return InputError(f"skyeye_bev_node {what} (it {state}; last log line: {_last_line(_tail(log_file))})")
 
+        # Discovery matched both ways before the first frame: the node's subscriptions (made at activation, after its
+        # publishers) and the recorder's view of the node's publishers.
         connected = lambda: pub_img.get_subscription_count() >= 1 and pub_info.get_subscription_count() >= 1
         if not _wait(connected, timeout_s, proc):
             raise fail(f"did not subscribe to {img_topic} and {ns}/camera_info within {timeout_s:.0f} s")
+        if not _wait(lambda: all(s.get_publisher_count() >= 1 for s in rec_subs), timeout_s, proc):
+            raise fail(f"did not advertise bev/semantic_grid, bev/occupancy_grid, bev/color and /diagnostics "
+                       f"within {timeout_s:.0f} s")
         frames = iter_frames(reader, inp, grid, decode=False, max_frames=max_frames)
         first = next(frames, None)
         if first is None:
             raise InputError(f"bag {inp.bag}: no camera frame with a CameraInfo on {inp.camera_info_topic}")
+        # Warm-up: the first frame stamped 1 s earlier, so its answers never mix with the playback's.
+        warm_ns = first.stamp_ns - _WARMUP_BACK_NS if first.stamp_ns >= _WARMUP_BACK_NS else first.stamp_ns
+        warm_info, warm_img = _with_stamp(first.info_raw, warm_ns), _with_stamp(first.raw, warm_ns)
         end = time.monotonic() + timeout_s
-        while not rec.has(first.stamp_ns):
+        warm_sent = 0
+        while not rec.has(warm_ns):
             if time.monotonic() > end or proc.poll() is not None:
                 raise fail(f"never answered: no bev/semantic_grid within {timeout_s:.0f} s of the first frame")
-            pub_info.publish(first.info_raw)
-            pub_img.publish(first.raw)
-            _wait(lambda: rec.has(first.stamp_ns), 1.0, proc)
+            pub_info.publish(warm_info)
+            pub_img.publish(warm_img)
+            warm_sent += 1
+            _wait(lambda: rec.has(warm_ns), 1.0, proc)
         log(f"replay: skyeye_bev_node answered (domain {domain}, namespace {ns}); playing "
             f"{inp.num_images} frames at {rate:g}x the recorded rate")
-        time.sleep(0.3)  # stragglers of the warm-up resends
+        # The node's counters once every warm-up copy is accounted for (the baseline of the playback's counts).
+        _wait(lambda: diag.settled(warm_sent) is not None, 5.0, proc)
+        base_count, before = diag.get()
+        if warm_ns == first.stamp_ns:
+            time.sleep(0.3)  # stamps too close to 0 to shift: let the warm-up answers arrive, then forget them
         rec.clear()
         sent: dict[int, float] = {}
         t0 = time.monotonic()
@@ -235,9 +340,21 @@ def play_through_node(reader, inp: ReplayInputs, grid, model: str | Path, params
         result.published = len(sent)
         lat = [rec.arrival[s] - sent[s] for s in sent if s in rec.arrival]
         grace = max(3.0, 5 * float(np.percentile(lat, 95)) if lat else 3.0)
-        last = sorted(sent)[-1]
-        _wait(lambda: rec.has(last), grace, proc)
+        # Done when the node has accounted for every frame sent and each grid it published has arrived (or after
+        # the grace period: a node that publishes no diagnostics, or frames DDS lost).
+        want = before.get("frames_received", 0) + len(sent)
+
+        def accounted() -> bool:
+            vals = diag.settled(want, base_count)
+            if vals is None:
+                return False
+            with rec.lock:
+                got = sum(1 for s in sent if s in rec.arrival)
+            return got >= vals.get("frames_published", 0) - before.get("frames_published", 0)
+
+        _wait(accounted, grace, proc)
         time.sleep(0.2)  # the occupancy grid and colour picture of the last frame
+        count, after = diag.get()
         result.wall_s = time.monotonic() - t0
         with rec.lock:
             for s in sent:
@@ -245,6 +362,13 @@ def play_through_node(reader, inp: ReplayInputs, grid, model: str | Path, params
                     result.outputs[s] = dict(rec.outputs[s])
                     result.latency_ms[s] = (rec.arrival[s] - sent[s]) * 1e3
         result.dropped = result.published - len(result.outputs)
+        if count > base_count:
+            result.node = _delta(after, before)
+            result.dropped_by_reason = _drop_reasons(result.node)
+            counted = sum(result.dropped_by_reason.values())
+            result.unaccounted = max(0, result.dropped - counted)
+        else:
+            result.unaccounted = result.dropped
         if not result.outputs:
             raise fail(f"never answered during playback: none of {result.published} frames got a bev/semantic_grid")
     finally:

@@ -67,8 +67,11 @@ def metrics_markdown(doc: dict, names: dict) -> str:
     if lat["p50"] is not None:
         lines.append(f"Latency ({kind}): p50 {lat['p50']:.1f} ms, p95 {lat['p95']:.1f} ms over {lat['frames']} frames.")
     if r["through_node"]:
+        why = ", ".join(f"{k} {v}" for k, v in r.get("dropped_by_reason", {}).items())
         lines.append(f"Through the live node: {r['published']} frames published, {r['dropped']} dropped "
-                     f"(no bev/semantic_grid), at {r['rate']:g}x the recorded rate.")
+                     f"(no bev/semantic_grid{'; the node counted: ' + why if why else ''}"
+                     f"{'; ' + str(r['unaccounted']) + ' unaccounted' if r.get('unaccounted') else ''}), "
+                     f"at {r['rate']:g}x the recorded rate.")
     lines.append(f"GT grid: {r['gt_rule']}")
     return "\n".join(lines) + "\n"
 

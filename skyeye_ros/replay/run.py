@@ -166,7 +166,9 @@ def replay(bag, model, out, through_node: bool = False, every: int = 10, compare
         if skipped:
             info["skipped_first"] = skipped[0]
         if live is not None:
-            info.update(published=live.published, dropped=live.dropped, rate=rate, playback_wall_s=round(live.wall_s, 2))
+            info.update(published=live.published, dropped=live.dropped, dropped_by_reason=live.dropped_by_reason,
+                        unaccounted=live.unaccounted, node_counters=live.node, rate=rate,
+                        playback_wall_s=round(live.wall_s, 2))
         if not m["gt_frames"]:
             info["note"] = (f"the bag has no BEV ground truth on {tm.bev_gt}" if inp.bev_gt_topic is None else
                             f"no BEV ground truth on {inp.bev_gt_topic} shares a stamp with a replayed camera frame")

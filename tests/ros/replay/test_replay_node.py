@@ -28,17 +28,13 @@ def _outputs(bag) -> dict:
 
 
 def test_through_node_gives_one_output_per_frame_identical_to_offline(tiny_bag, known_lite_model, tmp_path):
-    # Known issue (2026-12-16, not yet isolated): on this machine the live node intermittently misses one of the
-    # four frames, at any playback rate (seen at 0.5x, 0.2x and 0.05x, with reliable camera subscriptions and
-    # nothing in the node's log). Replay counts such a frame as dropped; this test asks for one clean playback in
-    # up to three tries, so a real regression (a frame lost every time) still fails.
-    for attempt in range(3):
-        node = replay(tiny_bag, known_lite_model, tmp_path / f"node{attempt}", through_node=True, rate=0.2,
-                      node_timeout_s=60, num_threads=1, video="none", **QUIET)
-        if node.metrics["replay"]["dropped"] == 0:
-            break
+    node = replay(tiny_bag, known_lite_model, tmp_path / "node", through_node=True, rate=0.2,
+                  node_timeout_s=60, num_threads=1, video="none", **QUIET)
     r = node.metrics["replay"]
-    assert r["through_node"] and r["published"] == 4 and r["dropped"] == 0
+    assert r["through_node"] and r["published"] == 4 and r["dropped"] == 0, r
+    assert r["dropped_by_reason"] == {} and r["unaccounted"] == 0
+    # The node's own counters over the playback (warm-up excluded): every frame received and published.
+    assert r["node_counters"]["frames_received"] == 4 and r["node_counters"]["frames_published"] == 4
     assert node.metrics["frames"] == 4 and node.metrics["latency_ms"]["frames"] == 4
     offline = replay(tiny_bag, known_lite_model, tmp_path / "offline", video="none", **QUIET)
     with BagReader(tiny_bag) as rd:
@@ -48,6 +44,27 @@ def test_through_node_gives_one_output_per_frame_identical_to_offline(tiny_bag, 
         assert sorted(a[t]) == stamps, t  # one output per input frame, with the input stamp
         assert a[t] == b[t], f"{t}: the node published other bytes than the offline replay wrote"
     assert node.metrics["miou"] == offline.metrics["miou"]
+
+
+def test_repeated_playbacks_through_the_node_lose_no_frame(tiny_bag, known_lite_model):
+    # Issue 20: the node used to lose one of the four frames in some playbacks (its depth-1 DDS histories, see
+    # skyeye_ros/replay/live.py). Ten fresh nodes, ten playbacks at a rate the constant model keeps up with: every
+    # frame must come back, and every counter of the node must say so.
+    from skyeye_core.geometry import LITE_GRID
+    from skyeye_ros.bag import load_topic_map
+    from skyeye_ros.replay.grids import default_params_file
+    from skyeye_ros.replay.inputs import scan_inputs
+
+    runs = []
+    for _ in range(10):
+        with BagReader(tiny_bag) as rd:
+            inp = scan_inputs(rd, load_topic_map(None), rectified=False)
+            res = live.play_through_node(rd, inp, LITE_GRID, known_lite_model, default_params_file(), num_threads=1,
+                                         timeout_s=60, rate=0.5, **QUIET)
+        runs.append((res.published, res.dropped, res.dropped_by_reason, res.unaccounted, res.node))
+    bad = [r for r in runs if r[0] != 4 or r[1] != 0 or r[3] != 0 or r[4].get("frames_published") != 4]
+    assert not bad, f"{len(bad)} of {len(runs)} playbacks lost frames (published, dropped, reasons, unaccounted, node): {bad}"
+    assert all(r[4]["frames_received"] == 4 and r[4]["frames_lost_before_node"] == 0 for r in runs)
 
 
 def test_a_node_that_never_subscribes_times_out_with_a_clear_message(tiny_bag, known_lite_model, tmp_path,
