@@ -269,10 +269,12 @@ def _check_contract(fp32, int8, path: Path) -> None:
 def export_int8(checkpoint: str | os.PathLike, out: str | os.PathLike, extract_dir: str | os.PathLike,
                 calib_frames: int = DEFAULT_CALIB_FRAMES, profile: str | None = None,
                 image_wh: tuple[int, int] | None = None, with_logits: bool = False, random_init: bool = False,
-                seed: int = 0, report_path: str | os.PathLike | None = None, keep_conv3d_fp32: bool = True) -> dict:
+                seed: int = 0, report_path: str | os.PathLike | None = None, keep_conv3d_fp32: bool = True,
+                op_types: tuple[str, ...] = DEFAULT_OP_TYPES) -> dict:
     """``skyeye export CKPT --int8 --calibrate DIR``: export fp32 to a temporary file, then :func:`quantize_onnx`.
 
-    Args: as :func:`skyeye_core.export.onnx_export.export` plus ``extract_dir`` / ``calib_frames``.
+    Args: as :func:`skyeye_core.export.onnx_export.export` plus ``extract_dir``, ``calib_frames``, ``report_path``,
+        ``keep_conv3d_fp32``, ``op_types`` (as :func:`quantize_onnx`).
     Returns: the report of :func:`quantize_onnx`.
     """
     from ..data.extract import Extract
@@ -286,4 +288,4 @@ def export_int8(checkpoint: str | os.PathLike, out: str | os.PathLike, extract_d
                       with_logits=with_logits, random_init=random_init, seed=seed)
         source = f"random-init {profile} seed {seed}" if random_init else f"checkpoint {Path(checkpoint).name}"
         return quantize_onnx(fp32, out, extract_dir, calib_frames=calib_frames, report_path=report_path,
-                             source=source, keep_conv3d_fp32=keep_conv3d_fp32)
+                             source=source, keep_conv3d_fp32=keep_conv3d_fp32, op_types=op_types)

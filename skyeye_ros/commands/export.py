@@ -18,6 +18,8 @@ def add_arguments(p) -> None:
                    "(default 32)")
     p.add_argument("--int8-conv3d", action="store_true", help="with --int8: quantize the 3-D convs too (default "
                    "fp32: 8 bits lose the heavy-tailed voxel features; see docs/int8.md)")
+    p.add_argument("--int8-ops", metavar="OP,OP", help="with --int8: op types to quantize (default Conv,MatMul,Gemm; "
+                   "geometry, logits head and, without --int8-conv3d, 3-D convs stay fp32 anyway)")
     p.add_argument("--from-onnx", metavar="model.onnx", help="with --int8: quantize this fp32 export instead of "
                    "exporting a checkpoint")
     p.add_argument("--random-init", action="store_true", help="export an untrained network of --profile")
@@ -41,7 +43,8 @@ def run(args) -> int:
     out = Path(args.out)
     if out.exists() and not args.overwrite:
         raise InputError(f"--out {out}: exists (use --overwrite)")
-    if args.int8 or args.calibrate or args.from_onnx or args.calib_frames is not None or args.int8_conv3d:
+    if args.int8 or args.calibrate or args.from_onnx or args.calib_frames is not None or args.int8_conv3d \
+            or args.int8_ops:
         return _run_int8(args, out)
     path = export(args.checkpoint, out, profile=args.profile, image_wh=args.size, with_logits=args.with_logits,
                   random_init=args.random_init, **({} if args.seed is None else {"seed": args.seed}))
@@ -52,32 +55,42 @@ def run(args) -> int:
 def _run_int8(args, out) -> int:
     """``--int8``: quantize (a fresh export of CHECKPOINT / --random-init, or --from-onnx FILE)."""
     from skyeye_core.errors import InputError
-    from skyeye_core.export.quantize import DEFAULT_CALIB_FRAMES, export_int8, quantize_onnx, report_path_for
+    from skyeye_core.export.quantize import (
+        DEFAULT_CALIB_FRAMES,
+        DEFAULT_OP_TYPES,
+        export_int8,
+        quantize_onnx,
+        report_path_for,
+    )
 
     if not args.int8:
-        raise InputError("--calibrate / --calib-frames / --from-onnx / --int8-conv3d: only used with --int8")
+        raise InputError("--calibrate / --calib-frames / --from-onnx / --int8-conv3d / --int8-ops: only used with --int8")
     if not args.calibrate:
         raise InputError("--int8: needs --calibrate EXTRACT_DIR (frames that calibrate the activation ranges)")
     n = DEFAULT_CALIB_FRAMES if args.calib_frames is None else args.calib_frames
     if n < 1:
         raise InputError(f"--calib-frames {n}: expected >= 1")
+    ops = DEFAULT_OP_TYPES
+    if args.int8_ops:
+        ops = tuple(o.strip() for o in args.int8_ops.split(",") if o.strip())
+        if not ops:
+            raise InputError(f"--int8-ops {args.int8_ops!r}: expected op types such as Conv,MatMul")
+    kw = {"calib_frames": n, "keep_conv3d_fp32": not args.int8_conv3d, "op_types": ops}
     if args.from_onnx:
         if args.checkpoint or args.random_init:
             raise InputError("--from-onnx: give either CHECKPOINT / --random-init or --from-onnx FILE, not both")
         if args.size or args.with_logits or args.profile:
             raise InputError("--from-onnx: --size, --with-logits and --profile belong to a checkpoint export "
                              "(the fp32 file already fixes them)")
-        report = quantize_onnx(args.from_onnx, out, args.calibrate, calib_frames=n,
-                               keep_conv3d_fp32=not args.int8_conv3d)
+        report = quantize_onnx(args.from_onnx, out, args.calibrate, **kw)
     else:
-        report = export_int8(args.checkpoint, out, args.calibrate, calib_frames=n, profile=args.profile,
-                             image_wh=args.size, with_logits=args.with_logits, random_init=args.random_init,
-                             keep_conv3d_fp32=not args.int8_conv3d,
+        report = export_int8(args.checkpoint, out, args.calibrate, profile=args.profile, image_wh=args.size,
+                             with_logits=args.with_logits, random_init=args.random_init, **kw,
                              **({} if args.seed is None else {"seed": args.seed}))
-    ops = ", ".join(f"{k} {v}" for k, v in report["quantized_op_types"].items()) or "none"
+    done = ", ".join(f"{k} {v}" for k, v in report["quantized_op_types"].items()) or "none"
     kept = ", ".join(f"{k} {v}" for k, v in report["fp32_op_types"].items()) or "none"
     q = report["quantization"]
-    print(f"int8: quantized {ops}; fp32 kept: {kept} ({len(report['fp32_geometry_nodes'])} geometry nodes); "
+    print(f"int8: quantized {done}; fp32 kept: {kept} ({len(report['fp32_geometry_nodes'])} geometry nodes); "
           f"calibrated on {q['frames']} frames of {q['calibration_extract']}")
     print(f"wrote {out} and {report_path_for(out)}")
     return 0

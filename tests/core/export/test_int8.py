@@ -238,6 +238,33 @@ def test_bad_input_gives_one_line_errors(int8, tmp_path, capsys):
     assert not (tmp_path / "b.onnx").exists()
 
 
+def test_export_checkpoint_int8_exports_then_quantizes(int8, tmp_path, monkeypatch, capsys):
+    """``skyeye export CKPT --int8``: the fp32 export (faked here by the cached file) is quantized; a bad extract fails
+    before the export runs."""
+    import shutil
+
+    import skyeye_core.export.onnx_export as onnx_export
+
+    fp32, _, ex, _ = int8
+    calls = []
+
+    def fake_export(checkpoint, out, **kw):
+        calls.append(checkpoint)
+        shutil.copy(fp32, out)
+        return out
+
+    monkeypatch.setattr(onnx_export, "export", fake_export)
+    out = tmp_path / "c_int8.onnx"
+    assert main(["export", str(tmp_path / "run.pt"), "--int8", "--calibrate", str(ex), "--calib-frames", "2",
+                 "--int8-ops", "Conv", "--out", str(out)]) == 0
+    assert "int8: quantized Conv" in capsys.readouterr().out
+    q = OnnxBevModel(out, num_threads=1).metadata.quantization
+    assert q["source_model"] == "checkpoint run.pt" and q["op_types"] == ["Conv"] and q["frames"] == 2
+    assert main(["export", str(tmp_path / "run.pt"), "--int8", "--calibrate", str(tmp_path / "nope"),
+                 "--out", str(tmp_path / "d.onnx")]) != 0
+    assert len(calls) == 1 and "manifest.json: not found" in capsys.readouterr().err
+
+
 def test_metadata_quantization_field_round_trip():
     grid = GridSpec(**TINY["grid"])
     m = ModelMetadata(grid=grid)
