@@ -1,17 +1,14 @@
-"""The ``skyeye_bev`` lifecycle node: camera image + CameraInfo in, BEV semantic map out.
+"""The ``skyeye_bev`` lifecycle node: camera image + CameraInfo in, BEV semantic map out (docs/node.md).
 
-Lifecycle (ros-conventions.md section 3.6):
+Lifecycle (ros-conventions.md section 3.6): ``on_configure`` reads and validates the parameters, loads the model
+(:class:`~skyeye_core.export.runtime.OnnxBevModel`; a missing or non-SkyEye model fails the transition with a clear
+error) and creates the publishers; ``on_activate`` subscribes (best effort, depth 5, QoS overrides) and starts the
+worker thread and the diagnostics timer; ``on_deactivate`` undoes this; ``on_cleanup`` drops model and publishers.
 
-* ``on_configure``: read and validate the parameters, load the model with
-  :class:`~skyeye_core.export.runtime.OnnxBevModel` (a missing or non-SkyEye model fails the
-  transition with a clear error), create the publishers.
-* ``on_activate``: subscribe (best effort, depth 1, QoS overrides), start the worker thread and
-  the diagnostics timer. ``on_deactivate`` undoes this; ``on_cleanup`` drops model and publishers.
-
-Threading (section 3.5): the subscription callbacks only convert the message and put the newest
-frame into a :class:`~skyeye_ros.node.slot.LatestSlot` (a frame still waiting there is dropped
-as stale and counted); one :class:`~skyeye_ros.node.slot.Worker` thread matches the CameraInfo,
-resizes, runs the model and publishes. Every output carries the input image's stamp.
+Threading (section 3.5): the subscription callbacks only convert the message and put the newest frame into a
+:class:`~skyeye_ros.node.slot.LatestSlot` (a frame still waiting there is dropped as busy, an out-of-order stamp as
+stale, both counted); one :class:`~skyeye_ros.node.slot.Worker` thread matches the CameraInfo, resizes, runs the
+model and publishes. Every output carries the input image's stamp.
 """
 
 from __future__ import annotations
@@ -29,6 +26,7 @@ from .diagnostics import NodeStats, diagnostic_array
 from .fusion_output import NodeFusion
 from .grid_publish import GridEncoder
 from .inputs import Frame, frame_from_compressed, frame_from_image, intrinsics_from_camera_info
+from .order import SequenceGaps, StampOrder
 from .params import PARAM_SPECS, NodeParams, declare_parameters, params_from_values, validate_parameter
 from .preprocess import aspect_mismatch, prepare_input
 from .rejects import FrameRejected, RejectLog
@@ -48,10 +46,8 @@ FUSED_MAP_TOPIC = "bev/fused_map"
 FUSED_COSTMAP_TOPIC = "bev/fused_costmap"
 DIAGNOSTICS_TOPIC = "/diagnostics"
 
-# Inputs: best effort, keep last 5. Not depth 1: a DDS history overwrite is silent (nothing counts it), and a
-# starved executor let it swallow frames unseen; with 5, the callbacks (microseconds each) hand every frame to the
-# one-frame slot, where a frame replaced while the worker is busy is counted (``frames_dropped_busy``). Latency is
-# still set by the slot (the worker always takes the newest frame), not by this queue.
+# Inputs: best effort, keep last 5 (not 1: a DDS history overwrite is silent; the callbacks hand every frame to the
+# slot, which counts what it replaces and sets the latency: the worker always takes the newest frame).
 SENSOR_QOS = QoSProfile(
     history=HistoryPolicy.KEEP_LAST, depth=5, reliability=ReliabilityPolicy.BEST_EFFORT,
     durability=DurabilityPolicy.VOLATILE,
@@ -72,10 +68,6 @@ ODOM_QOS = QoSProfile(
     history=HistoryPolicy.KEEP_LAST, depth=50, reliability=ReliabilityPolicy.BEST_EFFORT,
     durability=DurabilityPolicy.VOLATILE,
 )
-
-# This many image stamps in a row older than the newest one = the camera's clock went back (a restarted driver,
-# a looped bag): start over from there. A single older stamp is an out-of-order frame, dropped as ``stale``.
-STALE_RESTART_FRAMES = 3
 
 _SUCCESS = TransitionCallbackReturn.SUCCESS
 _FAILURE = TransitionCallbackReturn.FAILURE
@@ -99,12 +91,10 @@ class SkyEyeBevNode(LifecycleNode):
         self._slot: LatestSlot[Frame] = LatestSlot()
         self._cache = InfoCache(maxlen=10, topic=self.resolve_topic_name(INFO_TOPIC))
         self._rejects = RejectLog(self.get_logger().error, period_s=5.0)
-        # Through a lambda: rclpy refuses two severities from one call site (RejectLog.report's), so the warning
-        # must come from here.
+        # A lambda: rclpy refuses two severities from one call site (RejectLog.report's).
         self._drop_log = RejectLog(lambda m: self.get_logger().warning(m), period_s=5.0, prefix="frame dropped")
-        self._newest_in_ns: int | None = None  # newest image stamp handed to the slot
-        self._stale_run = 0  # consecutive image stamps older than that
-        self._last_seq: int | None = None  # publication sequence number of the last image
+        self._order = StampOrder()  # out-of-order image stamps
+        self._gaps = SequenceGaps()  # images published that never reached the callback
         self._worker: Worker | None = None
         self._pubs: dict = {}
         self._subs: list = []
@@ -187,7 +177,7 @@ class SkyEyeBevNode(LifecycleNode):
             self._stop_streaming()
             super().on_deactivate(state)
             return _FAILURE
-        info = f" and {self._cache_topic}" if self.params.intrinsics_source == "camera_info" else ""
+        info = f" and {self._cache.topic}" if self.params.intrinsics_source == "camera_info" else ""
         self.get_logger().info(f"active: subscribed to {topic}{info}")
         return _SUCCESS
 
@@ -229,10 +219,6 @@ class SkyEyeBevNode(LifecycleNode):
             return resolved
         return self.resolve_topic_name(IMAGE_TOPIC) + "/compressed"
 
-    @property
-    def _cache_topic(self) -> str:
-        return self.resolve_topic_name(INFO_TOPIC)
-
     def on_deactivate(self, state: LifecycleState) -> TransitionCallbackReturn:
         self._stop_streaming()
         return super().on_deactivate(state)
@@ -261,7 +247,8 @@ class SkyEyeBevNode(LifecycleNode):
         self._subs.clear()
         if self._slot.clear():  # before the worker closes the slot, so the waiting frame is counted
             self.stats.frame_dropped("shutdown")
-        self._newest_in_ns, self._stale_run, self._last_seq = None, 0, None
+        self._order.reset()
+        self._gaps.reset()
         if self._diag_timer is not None:
             self.destroy_timer(self._diag_timer)
             self._diag_timer = None
@@ -284,9 +271,9 @@ class SkyEyeBevNode(LifecycleNode):
 
     # ---- callbacks (executor thread): convert and hand over, nothing else -----------
     def _on_image(self, msg, topic: str, to_frame, info: dict | None = None) -> None:
-        self._count_gap(info, topic)
         self.stats.frame_received()
         try:
+            self._count_gap(info, topic)
             frame = to_frame(msg, topic)
         except FrameRejected as exc:
             self._reject(exc.reason, str(exc))
@@ -298,38 +285,27 @@ class SkyEyeBevNode(LifecycleNode):
             return
         if self._slot.put(frame):
             self.stats.frame_dropped("busy")
-            self._drop_log.report("busy", f"{topic}: a frame waiting for the model was replaced by a newer one "
-                                          "(the camera is faster than the node; the newest frame is served)")
+            self._drop_log.report("busy", f"{topic}: a waiting frame was replaced by a newer one "
+                                          "(camera faster than the model)")
 
     def _out_of_order(self, frame: Frame, topic: str) -> bool:
         """True (counted as ``stale``) for an image stamped before the newest one already accepted."""
-        newest = self._newest_in_ns
-        if newest is not None and frame.stamp_ns < newest:
-            self._stale_run += 1
-            if self._stale_run < STALE_RESTART_FRAMES:
-                self.stats.frame_dropped("stale")
-                self._drop_log.report("stale", f"{topic}: stamp {frame.stamp_ns / 1e9:.6f} is "
-                                               f"{(newest - frame.stamp_ns) / 1e6:.1f} ms before the newest frame's "
-                                               "(out of order)")
-                return True
-            self.get_logger().warning(f"{topic}: {self._stale_run} image stamps in a row went back by up to "
-                                      f"{(newest - frame.stamp_ns) / 1e9:.3f} s (camera restarted or bag looped?); "
-                                      "starting over from this stamp")
-        self._newest_in_ns, self._stale_run = frame.stamp_ns, 0
-        return False
+        newest, verdict = self._order.newest_ns, self._order.check(frame.stamp_ns)
+        back_ms = (newest - frame.stamp_ns) / 1e6 if newest is not None else 0.0
+        if verdict == "stale":
+            self.stats.frame_dropped("stale")
+            self._drop_log.report("stale", f"{topic}: stamp {frame.stamp_ns / 1e9:.6f} is {back_ms:.1f} ms "
+                                           "before the newest frame's (out of order)")
+        elif verdict == "restart":
+            self.get_logger().warning(f"{topic}: stamps went back {back_ms:.0f} ms for several frames; starting over")
+        return verdict == "stale"
 
     def _count_gap(self, info: dict | None, topic: str) -> None:
-        """Images the camera published that never reached this callback (lost in transport, or overwritten in
-        the subscription's DDS history while the executor was held up): gaps in the publication sequence number.
-        Counted only with one publisher on the topic (the numbers are per publisher; rclpy gives no publisher
-        id) and where the middleware reports them (Fast DDS does; 0 or None = unsupported)."""
-        seq = info.get("publication_sequence_number") if info else None
-        if not seq or seq >= 2**63:
-            return
-        last, self._last_seq = self._last_seq, int(seq)
-        if last is not None and seq > last + 1 and self.count_publishers(topic) <= 1:
-            self.stats.messages_lost(seq - last - 1)
-            self._drop_log.report("lost", f"{topic}: {seq - last - 1} image(s) published by the camera never reached "
+        """Images published that never reached this callback; with one publisher (the numbers are per publisher)."""
+        missed = self._gaps.missed(info.get("publication_sequence_number") if info else None)
+        if missed and self.count_publishers(topic) <= 1:
+            self.stats.messages_lost(missed)
+            self._drop_log.report("lost", f"{topic}: {missed} image(s) published by the camera never reached "
                                           "the node (lost in transport or overwritten in the DDS queue)")
 
     def _on_camera_info(self, msg) -> None:
@@ -384,7 +360,7 @@ class SkyEyeBevNode(LifecycleNode):
         intr = self._cache.lookup(frame.stamp_ns, (w, h), p.info_sync, wait_s=p.info_wait_s)
         if intr.frame_id != frame.frame_id:
             self._warn_once(("frame", intr.frame_id, frame.frame_id),
-                            f"{self._cache_topic} frame_id '{intr.frame_id}' differs from the image's "
+                            f"{self._cache.topic} frame_id '{intr.frame_id}' differs from the image's "
                             f"'{frame.frame_id}'; using the image's")
         return intr
 

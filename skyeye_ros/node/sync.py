@@ -70,6 +70,11 @@ class InfoCache:
                 self._newest = entry
             self._cond.notify_all()
 
+    @property
+    def topic(self) -> str:
+        """The CameraInfo topic (resolved), as named in the messages."""
+        return self._topic
+
     def clear(self) -> None:
         with self._cond:
             self._entries.clear()

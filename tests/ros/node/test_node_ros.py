@@ -316,27 +316,3 @@ def test_runs_on_the_jazzy_rclpy_wheels():
     from importlib.metadata import version
 
     assert version("ros-rclpy").startswith("7.1.")  # the Jazzy line (ros-conventions.md section 0)
-
-
-# ---- out-of-order stamps ------------------------------------------------------------------------
-def test_an_older_stamp_is_dropped_as_stale_and_a_clock_reset_starts_over():
-    from types import SimpleNamespace
-
-    from skyeye_ros.node.bev_node import STALE_RESTART_FRAMES
-    from skyeye_ros.node.diagnostics import NodeStats
-    from skyeye_ros.node.rejects import RejectLog
-
-    logs: list[str] = []
-    fake = SimpleNamespace(_newest_in_ns=None, _stale_run=0, stats=NodeStats(),
-                           _drop_log=RejectLog(logs.append, prefix="frame dropped"),
-                           get_logger=lambda: SimpleNamespace(warning=logs.append))
-    late = lambda ns: SkyEyeBevNode._out_of_order(fake, SimpleNamespace(stamp_ns=ns), "/cam/image")  # noqa: E731
-    assert not late(10_000) and not late(10_000)  # a resend of the same stamp is served
-    assert late(9_950)  # older: dropped, counted, logged
-    assert fake.stats.drops["stale"] == 1 and "frame dropped [stale]: /cam/image" in logs[0]
-    assert not late(10_100) and fake._newest_in_ns == 10_100
-    # The camera's clock went back for good (driver restart, looped bag): after a few frames the node follows.
-    results = [late(100 + k) for k in range(STALE_RESTART_FRAMES)]
-    assert results == [True] * (STALE_RESTART_FRAMES - 1) + [False]
-    assert fake._newest_in_ns == 100 + STALE_RESTART_FRAMES - 1 and "starting over" in logs[-1]
-    assert fake.stats.drops["stale"] == STALE_RESTART_FRAMES

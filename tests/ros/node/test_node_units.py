@@ -16,6 +16,7 @@ import yaml
 from skyeye_core.errors import InputError
 from skyeye_core.geometry import R_BASE_CAM_OPTICAL, make_K, project
 from skyeye_ros.node.diagnostics import NodeStats
+from skyeye_ros.node.order import STALE_RESTART_FRAMES, SequenceGaps, StampOrder
 from skyeye_ros.node.params import PARAM_SPECS, params_from_values, validate_parameter
 from skyeye_ros.node.preprocess import aspect_mismatch, prepare_input
 from skyeye_ros.node.rejects import FrameRejected, RejectLog
@@ -277,6 +278,26 @@ def test_every_received_frame_ends_in_exactly_one_counter():
     assert snap["frames_lost_before_node"] == 3 and snap.level == 1 and "lost before reaching the node" in snap.message
     with pytest.raises(ValueError, match="unknown drop reason"):
         stats.frame_dropped("tired")
+
+
+# ---- input order ---------------------------------------------------------------------------------
+def test_an_older_stamp_is_stale_a_resend_is_not_and_a_clock_reset_starts_over():
+    order = StampOrder()
+    assert order.check(10_000) == "ok" and order.check(10_000) == "ok"  # a resend of the same stamp is served
+    assert order.check(9_950) == "stale" and order.newest_ns == 10_000
+    assert order.check(10_100) == "ok" and order.run == 0
+    # The camera's clock went back for good (driver restart, looped bag): after a few frames the order follows.
+    verdicts = [order.check(100 + k) for k in range(STALE_RESTART_FRAMES)]
+    assert verdicts == ["stale"] * (STALE_RESTART_FRAMES - 1) + ["restart"]
+    assert order.newest_ns == 100 + STALE_RESTART_FRAMES - 1 and order.check(103) == "ok"
+
+
+def test_sequence_gaps_count_the_messages_that_never_arrived():
+    gaps = SequenceGaps()
+    assert gaps.missed(1) == 0 and gaps.missed(2) == 0 and gaps.missed(5) == 2  # 3 and 4 never arrived
+    assert gaps.missed(1) == 0 and gaps.missed(2) == 0  # a restarted publisher starts again: not a gap
+    assert gaps.missed(None) == 0 and gaps.missed(0) == 0 and gaps.missed(2**64 - 1) == 0  # unsupported
+    assert gaps.missed(4) == 1
 
 
 # ---- launch file ---------------------------------------------------------------------------------
