@@ -11,6 +11,8 @@ For each MODEL (e.g. the fp32 export and its int8 version, ``skyeye export --int
 * **settings**: frame latency (median, p90, min over ``--frames`` frames after one warm-up) without the profiler
   for every graph optimisation level in ``--opt-levels`` x intra-op threads in ``--threads`` x spinning on/off
   (``session.intra_op.allow_spinning``), each in a fresh session;
+* **I/O binding**: in the profiled setting (profiler off), ``session.run`` against ``run_with_iobinding`` with the
+  outputs pre-allocated and bound once;
 * with two or more models: the latency ratio of each model to the first, per setting.
 
 Frames: ``--extract DIR`` (the first frames, resized to the model's input size with their intrinsics, as the node
@@ -93,6 +95,35 @@ def _time(sess, frames, outputs) -> list[float]:
     return times
 
 
+def _time_iobinding(sess, frames, meta) -> list[float]:
+    """Like :func:`_time` with pre-allocated outputs bound once (``run_with_iobinding``); inputs bound per frame."""
+    z, x = meta.grid.bev_shape_zx
+    shapes = {"bev_classes": ((1, z, x), np.uint8), "bev_confidence": ((1, z, x), np.float32),
+              "bev_logits": ((1, len(meta.class_names), z, x), np.float32)}
+    binding = sess.io_binding()
+    bufs = {}
+    for o in sess.get_outputs():
+        shape, dtype = shapes[o.name]
+        bufs[o.name] = np.empty(shape, dtype)
+        binding.bind_output(o.name, "cpu", 0, dtype, shape, bufs[o.name].ctypes.data)
+    K_buf = np.empty((1, 3, 3), np.float32)
+
+    def one(frame) -> None:
+        img = np.ascontiguousarray(frame[0][None])
+        K_buf[...] = np.asarray(frame[1], np.float32).reshape(1, 3, 3)
+        binding.bind_cpu_input("image", img)
+        binding.bind_cpu_input("intrinsics", K_buf)
+        sess.run_with_iobinding(binding)
+
+    one(frames[0])  # warm-up
+    times = []
+    for f in frames:
+        t = time.perf_counter()
+        one(f)
+        times.append(time.perf_counter() - t)
+    return times
+
+
 def _stats(times_s: list[float]) -> dict:
     ms = np.asarray(times_s) * 1000.0
     return {"median_ms": round(float(np.median(ms)), 2), "p90_ms": round(float(np.percentile(ms, 90)), 2),
@@ -162,7 +193,9 @@ def _markdown(result: dict) -> str:
                   f"{p['latency_with_profiler']['median_ms']} ms)", "",
                   "| op type | ms/frame | share | nodes |", "|---|---|---|---|"]
         lines += [f"| {op} | {v['ms_per_frame']} | {100 * v['share']:.1f} % | {v['nodes']} |" for op, v in p["op_types"].items()]
-        lines.append("")
+        b = m["io_binding"]
+        lines += [f"run vs pre-allocated I/O binding (same session): median {b['plain']['median_ms']} vs "
+                  f"{b['bound']['median_ms']} ms", ""]
     head = "| opt level | threads | spin | " + " | ".join(f"{m['name']} median ms (p90)" for m in result["models"])
     ratios = len(result["models"]) > 1
     lines += [head + (" | ratio to first |" if ratios else " |"),
@@ -214,6 +247,12 @@ def main(argv: list[str] | None = None) -> int:
         m = {"path": path, "name": Path(path).stem, "image_wh": list(meta.image_wh),
              "quantization": None if q is None else q.get("scheme"),
              "profile": profile_model(path, frames, args.profile_opt, args.profile_threads), "settings": []}
+        sess = _session(path, args.profile_opt, args.profile_threads, False)
+        outs = [o.name for o in sess.get_outputs()]
+        m["io_binding"] = {"opt_level": args.profile_opt, "threads": args.profile_threads, "spin": False,
+                           "plain": _stats(_time(sess, frames, outs)),
+                           "bound": _stats(_time_iobinding(sess, frames, meta))}
+        del sess
         if not args.no_settings:
             for opt in levels:
                 for th in threads:
