@@ -20,7 +20,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-__all__ = ["GraphPaths", "analyse_paths", "quantized_nodes", "geometry_violations", "SHAPE_ONLY_OPS", "QDQ_OPS"]
+__all__ = ["GraphPaths", "analyse_paths", "quantized_nodes", "geometry_violations", "between_qdq", "neighbours",
+           "SHAPE_ONLY_OPS", "QDQ_OPS"]
 
 SHAPE_ONLY_OPS = frozenset({"Shape", "Size"})  # outputs depend on input shapes, not values
 QDQ_OPS = frozenset({"QuantizeLinear", "DequantizeLinear"})
@@ -112,6 +113,8 @@ def analyse_paths(model, image_input: str = "image", intrinsics_input: str = "in
 def quantized_nodes(model, op_types: tuple[str, ...] = ("Conv", "MatMul", "Gemm")) -> list[dict]:
     """The nodes of ``op_types`` in a QDQ model whose data and weight inputs are dequantized int8 tensors.
 
+    A one-input op (an activation) counts only when its output is quantized again.
+
     These are the nodes ORT fuses with their Q/DQ neighbours into int8 kernels (QLinearConv, QLinearMatMul, ...);
     an fp32 activation that merely reads a dequantized tensor is not counted.
 
@@ -123,8 +126,21 @@ def quantized_nodes(model, op_types: tuple[str, ...] = ("Conv", "MatMul", "Gemm"
     def dequantized(x: str) -> bool:
         return bool(x) and x in producer and producer[x].op_type == "DequantizeLinear"
 
-    return [{"name": n.name, "op_type": n.op_type} for n in model.graph.node
-            if n.op_type in op_types and len(n.input) >= 2 and all(dequantized(x) for x in n.input[:2])]
+    consumers: dict[str, list] = {}
+    for n in model.graph.node:
+        for x in n.input:
+            consumers.setdefault(x, []).append(n)
+
+    def requantized(n) -> bool:  # a one-input op counts only when its output goes on in int8
+        return all(c.op_type == "QuantizeLinear" for o in n.output for c in consumers.get(o, [])) and any(
+            consumers.get(o) for o in n.output)
+
+    out = []
+    for n in model.graph.node:
+        ins = [x for x in n.input[:2] if x]
+        if n.op_type in op_types and ins and all(dequantized(x) for x in ins) and (len(ins) > 1 or requantized(n)):
+            out.append({"name": n.name, "op_type": n.op_type})
+    return out
 
 
 def geometry_violations(model, image_input: str = "image", intrinsics_input: str = "intrinsics") -> list[str]:
@@ -138,4 +154,39 @@ def geometry_violations(model, image_input: str = "image", intrinsics_input: str
     for n in model.graph.node:
         if n.op_type in QDQ_OPS and any(x in paths.geometry for x in n.input if x):
             bad.append(f"{n.op_type} {n.name} reads {[x for x in n.input if x in paths.geometry]}")
+    return bad
+
+
+def neighbours(model, names: list[str]) -> list[str]:
+    """The nodes that produce an input of, or consume an output of, a node in ``names`` (graph order)."""
+    chosen = set(names)
+    producer = {o: n for n in model.graph.node for o in n.output}
+    found = set()
+    for n in model.graph.node:
+        if n.name in chosen:
+            found.update(producer[x].name for x in n.input if x in producer)
+        elif any(producer.get(x) is not None and producer[x].name in chosen for x in n.input):
+            found.add(n.name)
+    return [n.name for n in model.graph.node if n.name in found - chosen]
+
+
+def between_qdq(model, names: list[str]) -> list[str]:
+    """Nodes of ``names`` whose data input is dequantized and whose outputs are all quantized again.
+
+    ONNX Runtime's graph optimiser quantizes the constant weights of such a Conv / MatMul on load and runs it as an
+    int8 kernel, so a node meant to stay fp32 must not sit between Q/DQ pairs.
+    """
+    chosen = set(names)
+    producer = {o: n for n in model.graph.node for o in n.output}
+    consumers: dict[str, list] = {}
+    for n in model.graph.node:
+        for x in n.input:
+            consumers.setdefault(x, []).append(n)
+    bad = []
+    for n in model.graph.node:
+        if n.name not in chosen or not n.input or n.input[0] not in producer:
+            continue
+        outs = [c for o in n.output for c in consumers.get(o, [])]
+        if producer[n.input[0]].op_type == "DequantizeLinear" and outs and all(c.op_type == "QuantizeLinear" for c in outs):
+            bad.append(n.name)
     return bad

@@ -91,8 +91,12 @@ def _read_metadata(proto, path: Path) -> ModelMetadata:
         raise InputError(f"model {path}: {exc}") from None
 
 
-def _head_nodes(model, op_types: tuple[str, ...]) -> list[str]:
-    """The quantizable nodes nearest the graph outputs: the last op of ``op_types`` on each path to an output."""
+COMPUTE_OPS = ("Conv", "ConvTranspose", "MatMul", "Gemm")
+
+
+def _head_nodes(model) -> list[str]:
+    """The BEV head's tail: on every path back from a graph output, the nodes up to and including the first
+    Conv / MatMul / Gemm (the classifier that produces the logits)."""
     producer = {o: n for n in model.graph.node for o in n.output}
     heads, seen = [], set()
     stack = [o.name for o in model.graph.output]
@@ -102,11 +106,11 @@ def _head_nodes(model, op_types: tuple[str, ...]) -> list[str]:
         if n is None or n.name in seen:
             continue
         seen.add(n.name)
-        if n.op_type in op_types:
-            heads.append(n.name)
-            continue
-        stack.extend(x for x in n.input if x)
-    return heads
+        heads.append(n.name)
+        if n.op_type not in COMPUTE_OPS:
+            stack.extend(x for x in n.input if x)
+    order = {n.name: i for i, n in enumerate(model.graph.node)}
+    return sorted(heads, key=order.__getitem__)
 
 
 def _conv3d_nodes(model) -> list[str]:
@@ -134,7 +138,7 @@ def quantize_onnx(fp32_path: str | os.PathLike, out_path: str | os.PathLike, ext
         extract_dir: an extract (``skyeye extract``) whose ``rgb/`` frames calibrate the activation ranges.
         calib_frames: how many frames, evenly spaced over the extract (>= 1).
         op_types: op types to quantize.
-        keep_head_fp32: keep the op that produces the BEV logits in fp32.
+        keep_head_fp32: keep the op that produces the BEV logits, and everything after it, in fp32.
         keep_conv3d_fp32: keep the 3-D convs (over the voxel volume) in fp32.
         reduce_range: 7-bit weights (see the module docstring).
         report_path: where to write the report JSON; default :func:`report_path_for` ``(out_path)``.
@@ -142,7 +146,8 @@ def quantize_onnx(fp32_path: str | os.PathLike, out_path: str | os.PathLike, ext
     Returns:
         The report: ``{"model", "source", "quantization", "quantized_nodes": [{"name", "op_type"}],
         "quantized_op_types": {op: count}, "fp32_geometry_nodes", "fp32_static_nodes", "fp32_head_nodes",
-        "fp32_conv3d_nodes", "fp32_op_types": {op: count of unquantized nodes of op_types}}``.
+        "fp32_conv3d_nodes", "fp32_neighbour_nodes" (quantizable nodes next to those, kept fp32 with them),
+        "fp32_op_types": {op: count of unquantized nodes of op_types}}``.
     Raises:
         InputError: a missing / non-SkyEye / already quantized model, a missing extract, no frames,
             ``calib_frames`` < 1.
@@ -153,7 +158,7 @@ def quantize_onnx(fp32_path: str | os.PathLike, out_path: str | os.PathLike, ext
     from onnxruntime.quantization import CalibrationMethod, QuantFormat, QuantType, quantize_static
 
     from ..data.extract import Extract
-    from .graph_paths import analyse_paths, geometry_violations, quantized_nodes
+    from .graph_paths import analyse_paths, between_qdq, geometry_violations, neighbours, quantized_nodes
 
     fp32_path, out_path = Path(fp32_path), Path(out_path)
     if calib_frames < 1:
@@ -179,9 +184,13 @@ def quantize_onnx(fp32_path: str | os.PathLike, out_path: str | os.PathLike, ext
         paths = analyse_paths(proto)
     except ValueError as exc:
         raise InputError(f"model {fp32_path}: {exc}") from None
-    heads = _head_nodes(proto, tuple(op_types)) if keep_head_fp32 else []
+    heads = _head_nodes(proto) if keep_head_fp32 else []
+    op_of_fp32 = {n.name: n.op_type for n in proto.graph.node}
     conv3d = _conv3d_nodes(proto) if keep_conv3d_fp32 else []
-    exclude = list(dict.fromkeys(list(paths.excluded_nodes) + heads + conv3d))
+    # the tensors around an fp32-kept conv stay fp32 too: quantized neighbours would put it between Q/DQ pairs,
+    # and ORT then runs it as int8 anyway (its weights quantized on load)
+    around = [n for n in neighbours(proto, conv3d + heads) if op_of_fp32[n] in op_types]
+    exclude = list(dict.fromkeys(list(paths.excluded_nodes) + heads + conv3d + around))
     quant_info = {
         "scheme": SCHEME,
         "calibration_extract": str(ex.root),
@@ -217,6 +226,10 @@ def quantize_onnx(fp32_path: str | os.PathLike, out_path: str | os.PathLike, ext
     bad = geometry_violations(q)
     if bad:
         raise SkyEyeError(f"int8 export of {fp32_path}: the quantized graph touches the geometry ({bad[0]}); nothing written")
+    wrapped = between_qdq(q, conv3d + heads)
+    if wrapped:
+        raise SkyEyeError(f"int8 export of {fp32_path}: fp32-kept node {wrapped[0]} sits between Q/DQ pairs "
+                          "(ORT would run it as int8); nothing written")
     del q.metadata_props[:]
     for p in proto.metadata_props:
         if p.key != METADATA_KEY:
@@ -225,7 +238,8 @@ def quantize_onnx(fp32_path: str | os.PathLike, out_path: str | os.PathLike, ext
     _check_contract(proto, q, fp32_path)
     qnodes = quantized_nodes(q, tuple(op_types))
     qnames = {n["name"] for n in qnodes}
-    op_of = {n.name: n.op_type for n in proto.graph.node}
+    still = {n.name for n in q.graph.node}  # (activations folded into a quantized conv are gone)
+    op_of = {n.name: n.op_type for n in proto.graph.node if n.name in still}
     report = {
         "model": str(out_path), "source": source or str(fp32_path), "quantization": quant_info,
         "quantized_nodes": qnodes,
@@ -234,6 +248,7 @@ def quantize_onnx(fp32_path: str | os.PathLike, out_path: str | os.PathLike, ext
         "fp32_static_nodes": list(paths.static_nodes),
         "fp32_head_nodes": heads,
         "fp32_conv3d_nodes": conv3d,
+        "fp32_neighbour_nodes": around,
         "fp32_op_types": _count(op_of[n] for n in op_of if op_of[n] in op_types and n not in qnames),
     }
     out_path.parent.mkdir(parents=True, exist_ok=True)

@@ -135,6 +135,24 @@ def test_no_quantize_linear_on_the_intrinsics_path(int8):
     assert set(report["fp32_geometry_nodes"]) <= names
 
 
+def test_kept_3d_convs_are_not_wrapped_in_qdq_when_their_neighbours_are_quantizable(int8, tmp_path):
+    """With LeakyRelu / Mul quantizable, the voxel tensors around the fp32 3-D convs still stay fp32 (else ORT would
+    quantize the convs' weights on load and run them as int8)."""
+    from skyeye_core.export.graph_paths import between_qdq
+
+    fp32, _, ex, _ = int8
+    rep = quantize_onnx(fp32, tmp_path / "ops.onnx", ex, calib_frames=2,
+                        op_types=("Conv", "MatMul", "Gemm", "Add", "Mul", "LeakyRelu", "Concat", "Resize"))
+    q = onnx.load(str(tmp_path / "ops.onnx"))
+    assert rep["fp32_conv3d_nodes"] and rep["fp32_neighbour_nodes"]
+    assert between_qdq(q, rep["fp32_conv3d_nodes"] + rep["fp32_head_nodes"]) == []
+    producer = {o: n for n in q.graph.node for o in n.output}
+    for n in q.graph.node:
+        if n.name in rep["fp32_conv3d_nodes"]:
+            assert producer[n.input[0]].op_type != "DequantizeLinear"
+    assert "LeakyRelu" in rep["quantized_op_types"] and geometry_violations(q) == []
+
+
 def test_geometry_violation_is_detected_on_a_quantized_intrinsics(int8):
     fp32, *_ = int8
     m = onnx.load(str(fp32))
