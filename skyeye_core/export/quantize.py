@@ -151,7 +151,8 @@ def quantize_onnx(fp32_path: str | os.PathLike, out_path: str | os.PathLike, ext
     Raises:
         InputError: a missing / non-SkyEye / already quantized model, a missing extract, no frames,
             ``calib_frames`` < 1.
-        SkyEyeError: the quantized graph would touch the geometry (a bug: nothing is written).
+        SkyEyeError: onnxruntime's quantizer failed, or the quantized graph would touch the geometry or put an
+            fp32-kept node between Q/DQ pairs (a bug; nothing is written either way).
     """
     import onnx
     import onnxruntime
@@ -200,7 +201,8 @@ def quantize_onnx(fp32_path: str | os.PathLike, out_path: str | os.PathLike, ext
         "weights": f"int8 symmetric per-channel{' (reduce_range: 7-bit)' if reduce_range else ''}",
         "op_types": list(op_types),
         "fp32_kept": "intrinsics input, every node reading a K-derived tensor"
-                     + (", the 3-D convs" if keep_conv3d_fp32 else "") + (", the BEV logits head" if keep_head_fp32 else ""),
+                     + (", the 3-D convs" if keep_conv3d_fp32 else "") + (", the BEV logits head" if keep_head_fp32 else "")
+                     + (" and their quantizable neighbours" if around else ""),
         "source_model": source or fp32_path.name,
         "onnxruntime": onnxruntime.__version__,
     }
@@ -220,6 +222,11 @@ def quantize_onnx(fp32_path: str | os.PathLike, out_path: str | os.PathLike, ext
                 weight_type=QuantType.QInt8, nodes_to_exclude=exclude, calibrate_method=CalibrationMethod.MinMax,
                 extra_options={"ActivationSymmetric": False, "WeightSymmetric": True},
             )
+        except (InputError, SkyEyeError):
+            raise
+        except Exception as exc:  # onnxruntime / onnx raise many types; one line naming the model
+            first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+            raise SkyEyeError(f"int8 export of {fp32_path}: onnxruntime quantization failed ({first})") from None
         finally:
             root.setLevel(level)
         q = onnx.load(str(raw))
