@@ -1,13 +1,20 @@
-"""BEV head: mean over height, conv, bilinear upsampling to the BEV grid (reference 2.5).
+"""BEV heads: ``V (B, C, Z, Y, X)`` -> BEV logits ``(B, K, *grid.bev_shape_zx)`` (reference 2.5 and a decoder).
 
-``V (B, C, Z, Y, X)`` -> mean over Y -> ``(B, C, Z, X)`` -> conv -> ``(B, K, Z, X)`` -> bilinear
-x ``grid.bev_subdiv`` (align_corners=False) -> ``(B, K, *grid.bev_shape_zx)``.
+``linear`` (the paper's head, ``decoder: []``): mean over height -> ``(B, C, Z, X)`` -> conv ->
+``(B, K, Z, X)`` -> bilinear x ``grid.bev_subdiv`` (align_corners=False).
 
-The output is already the BEV tensor view (z index 0 nearest the camera, x index 0 at the left
-edge): no flip or transpose (the official code's sideways 768 x 704 layout is a storage choice
-of its labels). With voxel centres on integer voxel indices and align_corners=False, BEV cell
-``j``'s centre ``z_min + (j + 0.5) * bev_cell_m`` reads exactly that point of the voxel field
-(no half-voxel shift).
+``decoder`` (``decoder: [c0, c1, ...]``, the lite profile): height is folded into channels
+(``(B, C * Y, Z, X)``: the head sees what lies at every height instead of its mean), a 1x1 conv
+to ``c0`` and a 3x3 conv at voxel resolution, then for each further width ``ci`` a bilinear x2
+upsampling and a 3x3 conv (BN + LeakyReLU after every conv), a 1x1 classifier at
+``voxel / 2**(n-1)`` and bilinear upsampling by the remaining factor to the BEV grid. At the lite
+grid with three widths the classifier runs at 0.30 m cells (1.19 m voxels, 0.149 m BEV cells), so
+a 1.8 m wide car spans six classifier cells instead of one and a half.
+
+The output is the BEV tensor view (z index 0 nearest the camera, x index 0 at the left edge):
+no flip or transpose. Every resampling is bilinear with align_corners=False, so BEV cell ``j``'s
+centre ``z_min + (j + 0.5) * bev_cell_m`` reads exactly that point of the voxel field (no
+half-voxel shift) in both heads.
 """
 
 from __future__ import annotations
@@ -17,26 +24,59 @@ import torch.nn.functional as F
 from torch import nn
 
 from ..geometry.grid import GridSpec
+from .layers import conv_bn_act, kaiming_init
 
 __all__ = ["BevHead"]
 
 
 class BevHead(nn.Module):
-    """``V (B, C, Z, Y, X)`` -> BEV logits ``(B, num_classes, Z_bev, X_bev)``."""
+    """``V (B, C, Z, Y, X)`` -> BEV logits ``(B, num_classes, Z_bev, X_bev)``.
 
-    def __init__(self, grid: GridSpec, in_ch: int, num_classes: int = 8, kernel_size: int = 1) -> None:
+    Args:
+        grid: the voxel grid (``bev_subdiv`` must be divisible by ``2 ** (len(decoder) - 1)``).
+        in_ch: C.
+        num_classes: K.
+        kernel_size: kernel of the classifier conv (linear head; the decoder's classifier is 1x1).
+        decoder: widths of the decoder stages; empty = the linear head.
+    """
+
+    def __init__(self, grid: GridSpec, in_ch: int, num_classes: int = 8, kernel_size: int = 1,
+                 decoder: tuple[int, ...] = ()) -> None:
         super().__init__()
         self.grid = grid
-        self.classifier = nn.Conv2d(in_ch, num_classes, kernel_size, padding=kernel_size // 2, bias=True)
+        self.decoder_widths = tuple(int(c) for c in decoder)
+        if self.decoder_widths:
+            up = 2 ** (len(self.decoder_widths) - 1)
+            if grid.bev_subdiv % up:
+                raise ValueError(f"bev_head.decoder: {len(self.decoder_widths)} stages upsample x{up}, "
+                                 f"which does not divide the grid's bev_subdiv {grid.bev_subdiv}")
+            c0 = self.decoder_widths[0]
+            self.fold = conv_bn_act(in_ch * grid.num_y, c0, 1)
+            stages = [conv_bn_act(c0, c0, 3)]
+            for prev, c in zip(self.decoder_widths[:-1], self.decoder_widths[1:]):
+                stages.append(conv_bn_act(prev, c, 3))
+            self.stages = nn.ModuleList(stages)
+            kaiming_init(self)
+            self.classifier = nn.Conv2d(self.decoder_widths[-1], num_classes, 1, bias=True)
+        else:
+            self.classifier = nn.Conv2d(in_ch, num_classes, kernel_size, padding=kernel_size // 2, bias=True)
         nn.init.kaiming_normal_(self.classifier.weight, mode="fan_out", nonlinearity="linear")
         nn.init.zeros_(self.classifier.bias)
 
     def coarse(self, V: torch.Tensor) -> torch.Tensor:
-        """Logits at voxel resolution ``(B, num_classes, Z, X)``."""
-        return self.classifier(V.mean(dim=3))
+        """Logits at the classifier's resolution ``(B, num_classes, Z * s, X * s)`` (s = 1 for the linear head)."""
+        if not self.decoder_widths:
+            return self.classifier(V.mean(dim=3))
+        b, c, nz, ny, nx = V.shape
+        x = self.fold(V.permute(0, 1, 3, 2, 4).reshape(b, c * ny, nz, nx))  # (B, c0, Z, X)
+        x = self.stages[0](x)
+        for stage in self.stages[1:]:
+            x = F.interpolate(x, scale_factor=2.0, mode="bilinear", align_corners=False)
+            x = stage(x)
+        return self.classifier(x)
 
     def forward(self, V: torch.Tensor) -> torch.Tensor:
         logits = self.coarse(V)
-        if self.grid.bev_subdiv == 1:
+        if tuple(logits.shape[-2:]) == tuple(self.grid.bev_shape_zx):
             return logits
         return F.interpolate(logits, size=self.grid.bev_shape_zx, mode="bilinear", align_corners=False)

@@ -9,8 +9,10 @@ Usable on its own (the self-supervised depth network reuses it)::
 Input convention: RGB, float in [0, 1]; the ImageNet normalisation happens inside
 (:attr:`Encoder.mean`, :attr:`Encoder.std` buffers), so callers never normalise.
 H and W should be multiples of 32; other sizes work (feature maps are ceil(H / 8)).
-Weights: the backbone keeps torchvision's init (Kaiming), the neck and fusion get Kaiming-He
-init; ``backbone_weights`` loads a local torchvision state dict. Nothing is ever downloaded.
+Weights: the backbone keeps its own init (Kaiming), the neck and fusion get Kaiming-He init;
+``backbone_weights`` is ``imagenet`` (the state dict a registry package installs, found through
+the package: EfficientNet-Lite0 only), a local state dict path (torchvision layout, or the
+EfficientNet-PyTorch layout for ``efficientnet_lite0``) or None/``none``. Nothing is ever downloaded.
 """
 
 from __future__ import annotations
@@ -22,22 +24,26 @@ from torch import nn
 
 from ..errors import InputError
 from .config import BACKBONES, EncoderConfig, ModelConfig
+from .efficientnet_lite import build_efficientnet_lite0, imagenet_weights_path, load_efficientnet_lite_weights
 from .fusion import FPNNeck, MultiScaleFusion
 from .layers import kaiming_init
 from .torch_file import read_torch_file
 
-__all__ = ["IMAGENET_MEAN", "IMAGENET_STD", "Encoder", "build_encoder", "build_backbone", "load_backbone_weights"]
+__all__ = ["IMAGENET_MEAN", "IMAGENET_STD", "Encoder", "build_encoder", "build_backbone", "load_backbone_weights",
+           "load_pretrained"]
 
 IMAGENET_MEAN = (0.485, 0.456, 0.406)
 IMAGENET_STD = (0.229, 0.224, 0.225)
 
 
 def build_backbone(name: str) -> nn.Sequential:
-    """The torchvision ``features`` of ``name``, truncated after the stride-32 tap, random init."""
+    """The features of ``name`` (torchvision's, or :mod:`.efficientnet_lite`), truncated after the stride-32 tap, random init."""
     import torchvision.models as tvm
 
     if name not in BACKBONES:
         raise ValueError(f"unknown backbone {name!r}; expected one of {sorted(BACKBONES)}")
+    if name == "efficientnet_lite0":
+        return build_efficientnet_lite0()
     model = getattr(tvm, name)(weights=None)
     last = BACKBONES[name][0][-1]
     return nn.Sequential(*list(model.features.children())[: last + 1])
@@ -72,6 +78,16 @@ def load_backbone_weights(features: nn.Sequential, path: str | Path) -> None:
     features.load_state_dict(picked, strict=True)
 
 
+def load_pretrained(features: nn.Sequential, backbone: str, weights: str | Path) -> None:
+    """Load ``weights`` (``imagenet`` or a local file) into the ``features`` of ``backbone``."""
+    if str(weights) == "imagenet":
+        weights = imagenet_weights_path(backbone)
+    if backbone == "efficientnet_lite0":
+        load_efficientnet_lite_weights(features, weights)
+    else:
+        load_backbone_weights(features, weights)
+
+
 class Encoder(nn.Module):
     """Backbone + neck + fusion: ``(B, 3, H, W)`` [0, 1] RGB -> ``(feat_fused, feat_wide)`` at stride 8.
 
@@ -90,7 +106,7 @@ class Encoder(nn.Module):
         self.tap_indices, self.tap_channels = BACKBONES[cfg.backbone]
         self.backbone = build_backbone(cfg.backbone)
         if cfg.backbone_weights:
-            load_backbone_weights(self.backbone, cfg.backbone_weights)
+            load_pretrained(self.backbone, cfg.backbone, cfg.backbone_weights)
         self.neck = FPNNeck(tuple(self.tap_channels[2:]), cfg.neck_channels)
         self.fusion = MultiScaleFusion(cfg.neck_channels, cfg.fusion_channels, cfg.out_channels, cfg.use_dpc)
         kaiming_init(self.neck)

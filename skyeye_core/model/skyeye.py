@@ -84,8 +84,9 @@ class SkyEyeNet(nn.Module):
         self.depth_head = DepthHead(self.encoder.wide_channels, lc.depth_hidden, lc.depth_bins)
         self.lifting = VoxelLifting(cfg.grid, lc.depth_bins, cfg.geometry, lc.sampler)
         self.refine = VoxelRefine(self.encoder.out_channels, lc.conv3d_channels)
-        self.fv_head = FvHead(cfg.grid, lc.voxel_channels, cfg.fv_head.num_classes, cfg.fv_depth_samples)
-        self.bev_head = BevHead(cfg.grid, lc.voxel_channels, cfg.bev_head.num_classes, cfg.bev_head.kernel_size)
+        vc = lc.voxel_channels_for(self.encoder.out_channels)
+        self.fv_head = FvHead(cfg.grid, vc, cfg.fv_head.num_classes, cfg.fv_depth_samples)
+        self.bev_head = BevHead(cfg.grid, vc, cfg.bev_head.num_classes, cfg.bev_head.kernel_size, cfg.bev_head.decoder)
 
     @staticmethod
     def feature_intrinsics(K: torch.Tensor, image_hw: tuple[int, int], feat_hw: tuple[int, int]) -> torch.Tensor:

@@ -13,7 +13,7 @@ nesterov: false
 weight_decay: 0.0001
 milestones: [0.75, 0.9]
 gammas: [0.5, 0.2]
-ohem: 0.25
+ohem: 1.0                     # plain class-weighted mean; OHEM 0.25 from the first step underfits (docs/training.md)
 ohem_count_ignored: false
 implicit_weights: [1.0, 0.84, 0.68, 0.52, 0.36, 0.2]
 implicit_offsets_per_step: 3  # offset 0 + 2 of the other 5 per sample and step (unbiased weights)

@@ -15,6 +15,7 @@ from __future__ import annotations
 import math
 import sys
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import torch
@@ -67,8 +68,9 @@ def _check_args(stage: str, labels: str, percent: float) -> float:
 def _load_init(net: SkyEyeNet, init: Path) -> dict:
     """Copy a (stage-1) checkpoint's weights into ``net``; InputError for another profile."""
     cfg, state, extra = read_checkpoint(init)
-    if cfg.name != net.cfg.name or cfg.grid != net.cfg.grid or cfg.encoder != net.cfg.encoder \
-            or cfg.lifting != net.cfg.lifting:
+    # backbone_weights only says where the initial weights came from (a finalised checkpoint drops it)
+    same_encoder = replace(cfg.encoder, backbone_weights=None) == replace(net.cfg.encoder, backbone_weights=None)
+    if cfg.name != net.cfg.name or cfg.grid != net.cfg.grid or not same_encoder or cfg.lifting != net.cfg.lifting:
         raise InputError(f"--init {init}: checkpoint of profile {cfg.name!r}, but training profile {net.cfg.name!r}; "
                          "initialise from a checkpoint of the same profile")
     result = net.load_state_dict(state, strict=False)
