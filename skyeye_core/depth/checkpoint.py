@@ -9,6 +9,7 @@ Keys: ``kind`` ("skyeye_depth"), ``version``, ``config`` (the profile as a dict)
 
 from __future__ import annotations
 
+from dataclasses import replace
 from pathlib import Path
 
 from ..model.checkpoint import load_state, save_state
@@ -33,10 +34,15 @@ def load_checkpoint(path: str | Path) -> dict:
 
 
 def load_depth_model(path: str | Path) -> tuple[DepthNet, DepthConfig, dict]:
-    """``(net in eval mode, config, checkpoint dict)`` of a depth checkpoint."""
+    """``(net in eval mode, config, checkpoint dict)`` of a depth checkpoint.
+
+    The network is built from the checkpoint's own profile (an older profile keeps working after the packaged
+    one changes) without its ``encoder.backbone_weights``: the checkpoint's weights replace them anyway, so
+    predicting needs no pretrained-weights package.
+    """
     state = load_checkpoint(path)
     cfg = depth_config_from_dict(state["config"], f"{path}:config")
-    net = build_depth_net(cfg)
+    net = build_depth_net(replace(cfg, encoder=replace(cfg.encoder, backbone_weights=None)))
     net.load_state_dict(state["model"])
     net.eval()
     return net, cfg, state

@@ -10,8 +10,10 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Literal, get_args
 
+from ..classes import FV_CLASSES
 from ..config import config_from_dict, config_to_dict, read_profile_yaml
 from ..model.config import EncoderConfig
+from .geometric import VERTICAL_FV
 
 __all__ = [
     "DecoderConfig",
@@ -27,6 +29,7 @@ __all__ = [
 
 DEPTH_PROFILE_NAMES: tuple[str, ...] = ("lite", "paper")
 GroundClasses = Literal["flat", "geometric"]
+MaskRule = Literal["class", "warp"]
 
 
 @dataclass(frozen=True)
@@ -64,14 +67,28 @@ class LossConfig:
         min_reprojection: per-pixel minimum over sources (else the mean).
         full_res_scales: score every scale at full resolution (Monodepth2); False scores each
             scale at its own resolution (Monodepth1, about half the loss cost).
-        semantic_mask: leave the target's person / two-wheeler / car / truck pixels (FV labels, dilated by
-            ``mask_dilate_px``) out of the photometric term: they may move, which breaks the static-scene warp.
-        mask_dilate_px: dilation of that mask (the SSIM window reaches one pixel beyond an object).
+        semantic_mask: use the target's FV labels to find the pixels of movable classes (person / two-wheeler /
+            car / truck, dilated by ``mask_dilate_px``): they may move, which breaks the static-scene warp.
+        mask_rule: what the semantic mask leaves out of the photometric term. ``class``: every movable-class pixel
+            (parked vehicles too, so near vehicles get no photometric supervision); ``warp``: only the movable-class
+            pixels that violate the static warp (:func:`skyeye_core.depth.losses.motion_mask`: best warped error
+            above ``motion_ratio`` x the image's median and above ``motion_floor``).
+        motion_ratio, motion_floor: the ``warp`` rule's threshold, relative to the image and absolute.
+        motion_sweep: with ``warp``, also try this many constant depths, evenly spaced in inverse depth over
+            ``motion_sweep_m`` (near, far), besides the predicted one: a pixel is moving only when no depth explains
+            it (a parked vehicle whose predicted depth is still wrong is not masked); 0 = the predicted depth only.
+        mask_dilate_px: dilation of the movable-class region (the SSIM window reaches one pixel beyond an object).
         ground_weight: weight of the ground-plane term: ``|log d - log d_geo|`` on the pixels with geometric depth
             (:mod:`skyeye_core.depth.geometric`, from the FV label and the camera height/pitch of ``T_base_cam``);
             0 = off.
         ground_classes: ``flat`` (road, sidewalk, terrain: the plane itself) or ``geometric`` (also the vertical
             classes standing on it, stixels).
+        edge_hinge_weight: weight of the bottom-edge hinge: a run of ``edge_hinge_classes`` pixels touching the
+            image's bottom row (cut by the image edge, no visible ground contact) must be nearer than the road
+            plane at the bottom edge of that column (:func:`skyeye_core.depth.geometric.bottom_edge_bound`);
+            ``relu(log d - log(bound (1 + edge_hinge_margin)))`` averaged over those pixels; 0 = off.
+        edge_hinge_margin: relative slack of that bound (roofs and windscreens lean back from the contact plane).
+        edge_hinge_classes: FV class names whose bottom-edge runs get the hinge.
     """
 
     source_offsets: tuple[int, ...] = (-1, 1)
@@ -81,15 +98,35 @@ class LossConfig:
     min_reprojection: bool = True
     full_res_scales: bool = True
     semantic_mask: bool = False
+    mask_rule: MaskRule = "class"
+    motion_ratio: float = 2.0
+    motion_floor: float = 0.02
+    motion_sweep: int = 0
+    motion_sweep_m: tuple[float, float] = (2.0, 80.0)
     mask_dilate_px: int = 1
     ground_weight: float = 0.0
     ground_classes: GroundClasses = "flat"
+    edge_hinge_weight: float = 0.0
+    edge_hinge_margin: float = 0.0
+    edge_hinge_classes: tuple[str, ...] = ("building", "person", "two_wheeler", "car", "truck")
 
     def __post_init__(self) -> None:
         if self.ground_classes not in get_args(GroundClasses):
             raise ValueError(f"loss.ground_classes must be one of {get_args(GroundClasses)}, got {self.ground_classes!r}")
         if not (self.ground_weight >= 0 and self.mask_dilate_px >= 0):
             raise ValueError("loss.ground_weight and loss.mask_dilate_px must be >= 0")
+        if self.mask_rule not in get_args(MaskRule):
+            raise ValueError(f"loss.mask_rule must be one of {get_args(MaskRule)}, got {self.mask_rule!r}")
+        if not (self.motion_ratio > 0 and self.motion_floor >= 0 and self.motion_sweep >= 0):
+            raise ValueError("loss.motion_ratio must be > 0, loss.motion_floor and loss.motion_sweep >= 0")
+        if len(self.motion_sweep_m) != 2 or not 0 < self.motion_sweep_m[0] < self.motion_sweep_m[1]:
+            raise ValueError(f"loss.motion_sweep_m must be (near, far) with 0 < near < far, got {self.motion_sweep_m}")
+        if not (self.edge_hinge_weight >= 0 and self.edge_hinge_margin >= 0):
+            raise ValueError("loss.edge_hinge_weight and loss.edge_hinge_margin must be >= 0")
+        vertical = [FV_CLASSES[i] for i in VERTICAL_FV]
+        bad = [c for c in self.edge_hinge_classes if c not in vertical]
+        if bad:
+            raise ValueError(f"loss.edge_hinge_classes: {bad} not vertical FV classes; expected some of {vertical}")
         if not self.source_offsets or 0 in self.source_offsets:
             raise ValueError(f"loss.source_offsets must be non-empty and exclude 0, got {self.source_offsets}")
         if not 0.0 <= self.ssim_weight <= 1.0:

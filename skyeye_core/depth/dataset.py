@@ -47,6 +47,8 @@ class DepthSamples:
         names: per sample ``"<extract>:<frame>"``.
         labels: (M, H, W) uint8 FV labels of the targets (nearest-resized; 255 = none), or None.
         geo: (M, 1, H, W) float16 geometric depth of the targets in metres (0 = none), or None.
+        edge: (M, 1, H, W) float16 bottom-edge bound of the targets in metres (0 = none; the hinge of
+            ``loss.edge_hinge_weight``, :func:`skyeye_core.depth.geometric.bottom_edge_bound`), or None.
     """
 
     images: torch.Tensor
@@ -57,6 +59,7 @@ class DepthSamples:
     names: list
     labels: torch.Tensor | None = None
     geo: torch.Tensor | None = None
+    edge: torch.Tensor | None = None
 
     def __len__(self) -> int:
         return int(self.targets.shape[0])
@@ -64,23 +67,26 @@ class DepthSamples:
     @classmethod
     def from_extracts(cls, paths: Iterable[str | Path], image_wh: tuple[int, int], offsets: tuple[int, ...],
                       progress: Any = None,
-                      labels: bool = False, geometric: str | None = None) -> DepthSamples:
+                      labels: bool = False, geometric: str | None = None,
+                      edge_classes: tuple[int, ...] | None = None) -> DepthSamples:
         """Collect every frame whose source frames exist in the same scene.
 
         Args:
             labels: also keep each target's FV label (the semantic mask of the photometric loss).
             geometric: ``"flat"`` / ``"geometric"``: also keep each target's geometric depth (flat classes only /
                 flat + stixels), from its FV label and the extract's ``T_base_cam``; None = none.
+            edge_classes: FV ids: also keep each target's bottom-edge bound (computed on the label resized to
+                ``image_wh`` with the intrinsics of that size); None = none.
         Raises:
             InputError: no frame of the extracts has all its source frames, or labels are needed and missing.
         """
-        from .geometric import FLAT_FV, geometric_depth
+        from .geometric import FLAT_FV, bottom_edge_bound, geometric_depth
 
         imgs: list[np.ndarray] = []
-        tgt, srcs, Ks, Ts, names, labs, geos = [], [], [], [], [], [], []
+        tgt, srcs, Ks, Ts, names, labs, geos, edges = [], [], [], [], [], [], [], []
         flat_lut = np.zeros(256, bool)
         flat_lut[list(FLAT_FV)] = True
-        need_lab = labels or geometric is not None
+        need_lab = labels or geometric is not None or edge_classes is not None
         for p in paths:
             ex = Extract(p)
             slot: dict[int, int] = {}
@@ -111,6 +117,9 @@ class DepthSamples:
                         if geometric == "flat":
                             g = np.where(flat_lut[lab], g, 0.0)
                         geos.append(cv2.resize(g, tuple(image_wh), interpolation=cv2.INTER_NEAREST).astype(np.float16))
+                    if edge_classes is not None:
+                        K_small = resize_intrinsics(ex.K_of(f.index), ex.image_wh, image_wh)
+                        edges.append(bottom_edge_bound(small, K_small, ex.T_base_cam, edge_classes).astype(np.float16))
                 tgt.append(get(f.index))
                 srcs.append([get(j) for j in idx])
                 Ks.append(resize_intrinsics(ex.K_of(f.index), ex.image_wh, image_wh))
@@ -128,11 +137,13 @@ class DepthSamples:
             names=names,
             labels=torch.from_numpy(np.stack(labs)) if labels else None,
             geo=torch.from_numpy(np.stack(geos))[:, None] if geometric is not None else None,
+            edge=torch.from_numpy(np.stack(edges))[:, None] if edge_classes is not None else None,
         )
 
     def batch(self, ids: torch.Tensor) -> dict[str, torch.Tensor]:
         """``target (B, 3, H, W)`` and ``sources (B, S, 3, H, W)`` float [0, 1], ``K``, ``T_src_tgt``; with labels
-        ``labels (B, H, W)`` uint8, with geometric depth ``geo (B, 1, H, W)`` float32 metres."""
+        ``labels (B, H, W)`` uint8, with geometric depth ``geo (B, 1, H, W)`` float32 metres, with the bottom-edge
+        bound ``edge (B, 1, H, W)`` float32 metres."""
         t = self.images[self.targets[ids]].float() / 255.0
         s = self.images[self.sources[ids]].float() / 255.0
         out = {"target": t, "sources": s, "K": self.K[ids].clone(), "T_src_tgt": self.T_src_tgt[ids].clone()}
@@ -140,6 +151,8 @@ class DepthSamples:
             out["labels"] = self.labels[ids]
         if self.geo is not None:
             out["geo"] = self.geo[ids].float()
+        if self.edge is not None:
+            out["edge"] = self.edge[ids].float()
         return out
 
 
@@ -176,8 +189,9 @@ def flip_batch(batch: dict[str, torch.Tensor], which: torch.Tensor) -> dict[str,
     out["T_src_tgt"] = T
     if "labels" in batch:
         out["labels"] = torch.where(which[:, None, None], batch["labels"].flip(-1), batch["labels"])
-    if "geo" in batch:
-        out["geo"] = torch.where(which[:, None, None, None], batch["geo"].flip(-1), batch["geo"])
+    for key in ("geo", "edge"):
+        if key in batch:
+            out[key] = torch.where(which[:, None, None, None], batch[key].flip(-1), batch[key])
     return out
 
 

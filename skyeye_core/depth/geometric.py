@@ -30,7 +30,7 @@ import numpy as np
 from ..classes import FV_CLASSES, IGNORE_ID
 from ..errors import InputError
 
-__all__ = ["GeometricDepthConfig", "geometric_depth", "ground_rays", "check_extrinsics", "FLAT_FV", "VERTICAL_FV",
+__all__ = ["GeometricDepthConfig", "geometric_depth", "bottom_edge_bound", "ground_rays", "check_extrinsics", "FLAT_FV", "VERTICAL_FV",
            "RAISED_FV"]
 
 FLAT_FV: tuple[int, ...] = tuple(FV_CLASSES.index(n) for n in ("road", "sidewalk", "terrain"))
@@ -209,3 +209,34 @@ def geometric_depth(fv_labels: np.ndarray, K: np.ndarray, T_base_cam: np.ndarray
     out[ok] = t[ok]
     out[out > cfg.max_depth_m] = 0.0
     return out
+
+
+def bottom_edge_bound(fv_labels: np.ndarray, K: np.ndarray, T_base_cam: np.ndarray,
+                      classes: tuple[int, ...] = VERTICAL_FV, cfg: GeometricDepthConfig = GeometricDepthConfig()) -> np.ndarray:
+    """Upper bound (H, W) float32 on the z-depth of objects cut by the image's bottom edge, 0 = none.
+
+    In each column whose bottom-row pixel is of one of ``classes``, the run of that class from the bottom row
+    upwards (a class change or an unlabelled pixel ends it) has no visible ground contact: it stands on the
+    ground below the image, so nearer than the road-plane point seen at the image's bottom edge (``v = H - 0.5``).
+    Every pixel of the run gets the depth of the vertical plane facing the camera through that point, the same
+    tables as the stixels of :func:`geometric_depth` (for a level camera simply the ground point's z). Columns
+    whose bottom edge does not see the road within ``cfg.max_depth_m`` get none.
+
+    Args:
+        fv_labels: (H, W) uint8 FV ids (255 = unlabelled), the image size of ``K``.
+        K: (3, 3) intrinsics; T_base_cam: (4, 4) camera optical frame -> base_link.
+        classes: FV ids whose bottom-edge runs are bounded.
+    """
+    lab = np.asarray(fv_labels).astype(np.uint8, copy=False)
+    if lab.ndim != 2:
+        raise ValueError(f"bottom_edge_bound: fv_labels must be (H, W), got {lab.shape}")
+    T = check_extrinsics(T_base_cam)
+    h, w = lab.shape
+    tb = _tables(np.ascontiguousarray(K, dtype=np.float64).tobytes(), np.ascontiguousarray(T).tobytes(), h, w,
+                 float(cfg.raised_height_m), float(cfg.max_depth_m))
+    lut = np.zeros(256, bool)
+    lut[list(classes)] = True
+    bottom = lab[-1]
+    run = np.logical_and.accumulate((lab == bottom[None, :])[::-1], axis=0)[::-1] & lut[bottom][None, :]
+    bound = tb.edge[0][h][None, :] * tb.inv_nr  # horizontal distance of the bottom-edge road point -> z-depth
+    return np.where(run & (bound > 0), bound, np.float32(0.0)).astype(np.float32)

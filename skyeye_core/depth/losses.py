@@ -23,6 +23,11 @@ __all__ = [
     "photometric_error",
     "smoothness_loss",
     "reprojection_losses",
+    "automask_min",
+    "motion_mask",
+    "sweep_error",
+    "ground_plane_loss",
+    "edge_hinge_loss",
     "depth_loss",
 ]
 
@@ -141,6 +146,70 @@ def reprojection_losses(target: torch.Tensor, sources: torch.Tensor, depth: torc
     return torch.cat(errs, dim=1)
 
 
+def automask_min(identity: torch.Tensor | None, reproj: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """Monodepth2's per-pixel minimum with auto-masking: ``(best (B, H, W), ignored (B, H, W) bool)``.
+
+    Args:
+        identity: (B, S, H, W) photometric error of the *un-warped* sources (no gradient, plus a tiny noise that
+            breaks ties), or None (no auto-masking).
+        reproj: (B, S', H, W) error of the warped sources.
+    A pixel whose best un-warped error is lower than every warped one (a static scene, the camera standing still,
+    an object moving with the camera) is *ignored*: its value is that constant identity error, so it carries no
+    gradient (Monodepth2's mask mu = [min warped < min identity], applied the way its reference code does).
+    """
+    if identity is None:
+        best = reproj.min(dim=1).values
+        return best, torch.zeros_like(best, dtype=torch.bool)
+    best, idx = torch.cat([identity, reproj], dim=1).min(dim=1)
+    return best, idx < identity.shape[1]
+
+
+def motion_mask(warped_err: torch.Tensor, movable: torch.Tensor, ratio: float, floor: float) -> torch.Tensor:
+    """The movable-class pixels that violate the static warp: ``(B, 1, H, W)`` bool, True = moving (mask out).
+
+    Rule (``loss.mask_rule: warp``): with ``e`` = the per-pixel minimum over the sources of the photometric error
+    of the static warp at the current depth and, with ``loss.motion_sweep``, at a sweep of constant depths
+    (:func:`sweep_error`; no gradient), a pixel is moving when it lies in ``movable`` (the
+    dilated person / two-wheeler / car / truck region of the FV label), its warp stays inside a source image, and
+    ``e > max(floor, ratio * median(e over the image's other in-view pixels))``. A parked vehicle is explained by
+    the static warp once its depth is right (the ground-plane/stixel term and the bottom-edge hinge pull it
+    there; early in training the whole image is badly explained, so the relative threshold masks little), so it
+    is supervised; a moving one stays above the image's level at any depth and stays masked.
+
+    Args:
+        warped_err: (B, 1, H, W) best warped error (``>= 10`` where no source sees the pixel).
+        movable: (B, 1, H, W) bool.
+    """
+    e = warped_err.detach()
+    seen = e < _INVALID
+    out = torch.zeros_like(movable)
+    for b in range(e.shape[0]):
+        ref = e[b][seen[b] & ~movable[b]]
+        if ref.numel() == 0:
+            continue
+        thr = max(float(floor), float(ratio) * float(ref.median()))
+        out[b] = movable[b] & seen[b] & (e[b] > thr)
+    return out
+
+
+def sweep_error(target: torch.Tensor, sources: torch.Tensor, K: torch.Tensor, T_src_tgt: torch.Tensor, count: int,
+                near_far_m: tuple[float, float], ssim_weight: float = 0.85) -> torch.Tensor:
+    """Lowest static-warp error any of ``count`` constant depths reaches: ``(B, 1, H, W)``, no gradient.
+
+    The depths are evenly spaced in inverse depth from ``1 / far`` to ``1 / near`` (both included); per depth the
+    minimum over the sources. Shapes as :func:`reprojection_losses`.
+    """
+    b, _, h, w = target.shape
+    inv = torch.linspace(1.0 / near_far_m[1], 1.0 / near_far_m[0], count, dtype=torch.float64)
+    best = None
+    with torch.no_grad():
+        for d in (1.0 / inv).tolist():
+            depth = target.new_full((b, 1, h, w), d)
+            e = reprojection_losses(target, sources, depth, K, T_src_tgt, ssim_weight).min(dim=1, keepdim=True).values
+            best = e if best is None else torch.minimum(best, e)
+    return best
+
+
 def _scale_K(K: torch.Tensor, f: float) -> torch.Tensor:
     """Intrinsics (B, 3, 3) of an image resized by ``f`` (pixel-centre aware, as skyeye_core.geometry.scale_intrinsics)."""
     out = K.clone()
@@ -183,9 +252,27 @@ def ground_plane_loss(depth_m: torch.Tensor, geo_m: torch.Tensor) -> torch.Tenso
     return (torch.log(depth_m[has].clamp_min(1e-3)) - torch.log(geo_m[has])).abs().mean()
 
 
+def edge_hinge_loss(depth_m: torch.Tensor, bound_m: torch.Tensor, margin: float = 0.0) -> torch.Tensor:
+    """Mean ``relu(log depth - log(bound (1 + margin)))`` over the pixels with a bound (``bound_m > 0``); 0 when none.
+
+    Zero (and no gradient) for a depth nearer than the bound, ``log`` of the excess beyond it (gradient
+    ``1 / depth`` per pixel, positive: descent pulls the depth nearer).
+
+    Args:
+        depth_m: (B, 1, h, w) predicted metres; bound_m: (B, 1, h, w) bottom-edge bound
+            (:func:`skyeye_core.depth.geometric.bottom_edge_bound`), 0 = none.
+    """
+    has = bound_m > 0
+    if not bool(has.any()):
+        return depth_m.new_zeros(())
+    lim = torch.log(bound_m[has] * (1.0 + margin))
+    return F.relu(torch.log(depth_m[has].clamp_min(1e-3)) - lim).mean()
+
+
 def depth_loss(sig: dict[int, torch.Tensor], to_depth: Callable[[torch.Tensor], torch.Tensor], target: torch.Tensor, sources: torch.Tensor, K: torch.Tensor,
                T_src_tgt: torch.Tensor, cfg: LossConfig, *, photo_mask: torch.Tensor | None = None,
-               geo_depth: torch.Tensor | None = None) -> tuple[torch.Tensor, dict[str, float]]:
+               geo_depth: torch.Tensor | None = None, movable: torch.Tensor | None = None,
+               edge_bound: torch.Tensor | None = None) -> tuple[torch.Tensor, dict[str, float]]:
     """The multi-scale self-supervised objective.
 
     With ``cfg.full_res_scales`` (Monodepth2) each scale's sigmoid disparity is upsampled to full
@@ -194,22 +281,31 @@ def depth_loss(sig: dict[int, torch.Tensor], to_depth: Callable[[torch.Tensor], 
     ``to_depth`` and used to warp every source; the per-pixel minimum over the sources (and, with
     auto-masking, over the un-warped sources plus a tiny noise) is averaged; edge-aware
     smoothness at the scale's own resolution is added with weight ``smoothness_weight / 2^scale``.
-    Returns ``(loss, stats)`` with stats ``photometric``, ``smoothness`` and ``automask_frac``
-    (share of pixels where a static source won).
+    Returns ``(loss, stats)`` with stats ``photometric``, ``smoothness``, ``automask_frac`` (share of pixels
+    where a static source won), ``ground``, ``edge_hinge`` and ``moving_frac`` (share of pixels masked as moving).
 
     Args:
         sig: {scale: (B, 1, H / 2^s, W / 2^s)} sigmoid disparities.
         cfg: a :class:`skyeye_core.depth.config.LossConfig`.
-        photo_mask: (B, 1, H, W) bool, pixels that may enter the photometric term (the semantic mask: False on
-            person / two-wheeler / car / truck pixels, which may move); None = all.
+        photo_mask: (B, 1, H, W) bool, pixels that may enter the photometric term; None = all.
         geo_depth: (B, 1, H, W) geometric depth in metres (0 = none); with ``cfg.ground_weight > 0`` adds
             ``ground_weight * ground_plane_loss`` at every scale.
+        movable: (B, 1, H, W) bool, the movable-class region (the semantic mask). ``cfg.mask_rule`` ``class``
+            leaves all of it out of the photometric term, ``warp`` only its pixels that :func:`motion_mask` finds
+            moving at the full scale (decided once, applied at every scale).
+        edge_bound: (B, 1, H, W) bottom-edge bound in metres (0 = none); with ``cfg.edge_hinge_weight > 0`` adds
+            ``edge_hinge_weight * edge_hinge_loss`` at every scale.
     """
     h, w = target.shape[-2:]
     full_identity = _identity(target, sources, cfg.ssim_weight) if cfg.automask else None
     total = target.new_zeros(())
-    photo_sum, smooth_sum, masked, ground_sum = 0.0, 0.0, 0.0, 0.0
-    for scale, s in sig.items():
+    photo_sum, smooth_sum, masked, ground_sum, hinge_sum, moving_frac = 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
+    keep = photo_mask
+    if movable is not None and cfg.mask_rule == "class":
+        keep = ~movable if keep is None else keep & ~movable
+        movable = None
+    for scale in sorted(sig):  # full scale first: the motion mask is decided there
+        s = sig[scale]
         img_s = target if s.shape[-2:] == (h, w) else F.interpolate(target, size=s.shape[-2:], mode="area")
         if cfg.full_res_scales or s.shape[-2:] == (h, w):
             disp, tgt, src, Ks, identity = s, target, sources, K, full_identity
@@ -223,16 +319,21 @@ def depth_loss(sig: dict[int, torch.Tensor], to_depth: Callable[[torch.Tensor], 
             Ks = _scale_K(K, ws / w)
             identity = _identity(tgt, src, cfg.ssim_weight) if cfg.automask else None
         reproj = reprojection_losses(tgt, src, to_depth(disp), Ks, T_src_tgt, cfg.ssim_weight)
+        if movable is not None and tuple(reproj.shape[-2:]) == tuple(movable.shape[-2:]):
+            err = reproj.detach().min(dim=1, keepdim=True).values
+            if cfg.motion_sweep > 0:
+                err = torch.minimum(err, sweep_error(tgt, src, Ks, T_src_tgt, cfg.motion_sweep, cfg.motion_sweep_m,
+                                                     cfg.ssim_weight))
+            moving = motion_mask(err, movable, cfg.motion_ratio, cfg.motion_floor)
+            moving_frac = float(moving.float().mean())
+            keep = ~moving if keep is None else keep & ~moving
+            movable = None
         if not cfg.min_reprojection:
             reproj = reproj.mean(1, keepdim=True)
-        if identity is not None:
-            combined = torch.cat([identity, reproj], dim=1)
-            best, idx = combined.min(dim=1)
-            masked += float((idx < identity.shape[1]).float().mean())
-        else:
-            best = reproj.min(dim=1).values
-        if photo_mask is not None:
-            m = _resize_mask(photo_mask, tuple(best.shape[-2:]))[:, 0]
+        best, ignored = automask_min(identity, reproj)
+        masked += float(ignored.float().mean())
+        if keep is not None:
+            m = _resize_mask(keep, tuple(best.shape[-2:]))[:, 0]
             photo = (best * m).sum() / m.sum().clamp_min(1)
         else:
             photo = best.mean()
@@ -242,8 +343,12 @@ def depth_loss(sig: dict[int, torch.Tensor], to_depth: Callable[[torch.Tensor], 
             g = ground_plane_loss(to_depth(s), _resize_depth(geo_depth, tuple(s.shape[-2:])))
             total = total + cfg.ground_weight * g
             ground_sum += float(g.detach())
+        if edge_bound is not None and cfg.edge_hinge_weight > 0:
+            eh = edge_hinge_loss(to_depth(s), _resize_depth(edge_bound, tuple(s.shape[-2:])), cfg.edge_hinge_margin)
+            total = total + cfg.edge_hinge_weight * eh
+            hinge_sum += float(eh.detach())
         photo_sum += float(photo.detach())
         smooth_sum += float(smooth.detach())
     n = len(sig)
     return total / n, {"photometric": photo_sum / n, "smoothness": smooth_sum / n, "automask_frac": masked / n,
-                       "ground": ground_sum / n}
+                       "ground": ground_sum / n, "edge_hinge": hinge_sum / n, "moving_frac": moving_frac}

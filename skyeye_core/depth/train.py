@@ -18,12 +18,13 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from ..classes import FV_CLASSES
 from ..config import replace_config
 from ..data.files import atomic_write_json
 from ..errors import InputError
 from ..progress import progress as progress_bar
 from .checkpoint import load_checkpoint, save_checkpoint
-from .config import DepthConfig, depth_config_to_dict, load_depth_profile
+from .config import DepthConfig, depth_config_from_dict, depth_config_to_dict, load_depth_profile
 from .dataset import DepthSamples, colour_jitter, flip_batch, load_resized_rgb, static_mask
 from .losses import depth_loss
 from .metrics import depth_metrics
@@ -83,7 +84,7 @@ def _validate(net, cfg: DepthConfig, val) -> dict:
 def train_depth(extracts: Sequence[str | Path], profile: str | Path | DepthConfig, out: str | Path, steps: int | None = None,
                 val: list | None = None, overwrite: bool = False, num_threads: int | None = None,
                 time_limit_s: float | None = None, progress: bool = True,
-                log: Callable[[str], object] = print) -> TrainResult:
+                log: Callable[[str], object] = print, image_wh: tuple[int, int] | None = None) -> TrainResult:
     """Train the depth network on the frames of ``extracts`` and save it to ``out``.
 
     Args:
@@ -91,6 +92,7 @@ def train_depth(extracts: Sequence[str | Path], profile: str | Path | DepthConfi
         profile: ``lite`` / ``paper`` / a YAML path / a DepthConfig.
         out: checkpoint path; an unfinished checkpoint there with the same profile is resumed.
         steps: override ``train.steps``.
+        image_wh: override the profile's training resolution ``image_wh`` (W, H), multiples of 32.
         val: extract directories with depth_gt/ to score at each checkpoint (curve only).
         overwrite: start from scratch even when ``out`` exists.
         num_threads: torch threads (default ``train.num_threads``; 0 = torch's default).
@@ -100,6 +102,11 @@ def train_depth(extracts: Sequence[str | Path], profile: str | Path | DepthConfi
     cfg = profile if isinstance(profile, DepthConfig) else load_depth_profile(profile)
     if steps is not None:
         cfg = replace_config(cfg, {"train": {**depth_config_to_dict(cfg)["train"], "steps": int(steps)}})
+    if image_wh is not None:
+        try:
+            cfg = replace_config(cfg, {"image_wh": [int(v) for v in image_wh]}, "--size")
+        except (ValueError, TypeError) as exc:
+            raise InputError(str(exc)) from None
     threads = cfg.train.num_threads if num_threads is None else num_threads
     before = torch.get_num_threads()
     if threads:
@@ -123,6 +130,8 @@ def _train(extracts, cfg: DepthConfig, out: Path, val, overwrite: bool, time_lim
     state = None
     if out.exists() and not overwrite:
         state = load_checkpoint(out)
+        # a checkpoint written before a config field existed reads with that field's default
+        state["config"] = depth_config_to_dict(depth_config_from_dict(state["config"], f"{out}:config"))
         if _without_steps(state["config"]) != _without_steps(depth_config_to_dict(cfg)):
             raise InputError(f"{out}: checkpoint of another profile/config; choose another --out or pass --overwrite")
         if state["config"]["train"]["steps"] != tc.steps and tc.steps and tc.steps > state["step"]:
@@ -136,9 +145,12 @@ def _train(extracts, cfg: DepthConfig, out: Path, val, overwrite: bool, time_lim
             return TrainResult(out, state["step"], state["curve"][-1]["loss"] if state["curve"] else math.nan,
                                state.get("elapsed_s", 0.0), state["curve"], already_complete=True)
     with progress_bar(desc="load frames", unit="img", enabled=progress, leave=False) as bar:
+        edge_classes = (tuple(FV_CLASSES.index(c) for c in cfg.loss.edge_hinge_classes)
+                        if cfg.loss.edge_hinge_weight > 0 else None)
         data = DepthSamples.from_extracts(extracts, cfg.image_wh, cfg.loss.source_offsets, progress=bar,
                                           labels=cfg.loss.semantic_mask,
-                                          geometric=cfg.loss.ground_classes if cfg.loss.ground_weight > 0 else None)
+                                          geometric=cfg.loss.ground_classes if cfg.loss.ground_weight > 0 else None,
+                                          edge_classes=edge_classes)
     val_items = _val_frames([Path(v) for v in val]) if val else None
     total = tc.steps or max(1, tc.epochs * math.ceil(len(data) / tc.batch_size))
     torch.manual_seed(tc.seed)
@@ -162,7 +174,8 @@ def _train(extracts, cfg: DepthConfig, out: Path, val, overwrite: bool, time_lim
     net.train()
     decay_step = int(tc.lr_decay_at * total)
     t_start = time.perf_counter()
-    acc: dict[str, list] = {"loss": [], "photometric": [], "smoothness": [], "automask_frac": [], "ground": []}
+    stat_keys = ("photometric", "smoothness", "automask_frac", "ground", "edge_hinge", "moving_frac")
+    acc: dict[str, list] = {"loss": [], **{k: [] for k in stat_keys}}
 
     def snapshot(complete: bool) -> None:
         elapsed = elapsed0 + time.perf_counter() - t_start
@@ -190,9 +203,9 @@ def _train(extracts, cfg: DepthConfig, out: Path, val, overwrite: bool, time_lim
                 keep = (torch.rand(len(ids), generator=gen) < 0.5)[:, None, None, None]
                 inp = torch.where(keep, jit, inp)
             sig = net(inp)
-            mask = static_mask(batch["labels"], cfg.loss.mask_dilate_px) if "labels" in batch else None
+            movable = ~static_mask(batch["labels"], cfg.loss.mask_dilate_px) if "labels" in batch else None
             loss, stats = depth_loss(sig, net.depth, batch["target"], batch["sources"], batch["K"], batch["T_src_tgt"],
-                                     cfg.loss, photo_mask=mask, geo_depth=batch.get("geo"))
+                                     cfg.loss, geo_depth=batch.get("geo"), movable=movable, edge_bound=batch.get("edge"))
             if not torch.isfinite(loss):
                 raise FloatingPointError(f"train-depth: loss is {float(loss)} at step {step}; lower train.lr")
             opt.zero_grad(set_to_none=True)
@@ -200,7 +213,7 @@ def _train(extracts, cfg: DepthConfig, out: Path, val, overwrite: bool, time_lim
             opt.step()
             step += 1
             acc["loss"].append(float(loss.detach()))
-            for k in ("photometric", "smoothness", "automask_frac", "ground"):
+            for k in stat_keys:
                 acc[k].append(stats[k])
             bar.update(1)
             if step % tc.log_every == 0 or step == total:

@@ -24,10 +24,11 @@ def tiny_profile(steps: int, **train):
     d["name"] = "depth_test"
     d["image_wh"] = [64, 32]
     d["max_depth_m"] = 60.0
-    d["encoder"].update(backbone="mobilenet_v3_small", neck_channels=16, fusion_channels=8, out_channels=16)
+    d["encoder"].update(backbone="mobilenet_v3_small", backbone_weights=None, neck_channels=16, fusion_channels=8,
+                        out_channels=16)
     d["decoder"]["channels"] = [16, 8, 8]
     d["augment"] = {"flip": True, "colour_jitter": 0.0}
-    d["loss"].update(semantic_mask=False, ground_weight=0.0)  # the corridor extract has no FV labels
+    d["loss"].update(semantic_mask=False, ground_weight=0.0, edge_hinge_weight=0.0)  # the corridor has no FV labels
     d["train"].update(**{"steps": steps, "batch_size": 4, "lr": 1e-3, "checkpoint_every": 10, "log_every": 10,
                          "num_threads": 1, **train})
     return depth_config_from_dict(d)
@@ -40,7 +41,9 @@ def corridor(tmp_path_factory):
 
 def test_packaged_profiles_load():
     lite, paper = load_depth_profile("lite"), load_depth_profile("paper")
-    assert lite.image_wh == (352, 96) and paper.encoder.backbone == "efficientnet_b3"
+    assert lite.image_wh == (704, 192) and paper.encoder.backbone == "efficientnet_b3"
+    assert (lite.encoder.backbone, lite.encoder.backbone_weights) == ("efficientnet_lite0", "imagenet")
+    assert lite.loss.mask_rule == "warp" and lite.loss.edge_hinge_weight > 0 and lite.loss.automask
     assert paper.loss.ssim_weight == 0.85 and paper.train.lr == 1e-4
 
 

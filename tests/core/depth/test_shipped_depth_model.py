@@ -51,7 +51,8 @@ def test_checkpoint_of_another_aspect_ratio_is_a_clear_error(two_frames, tmp_pat
 
     d = config_to_dict(load_depth_profile("lite"))
     d.update(name="square", image_wh=[64, 64])
-    d["encoder"].update(backbone="mobilenet_v3_small", neck_channels=16, fusion_channels=8, out_channels=16)
+    d["encoder"].update(backbone="mobilenet_v3_small", backbone_weights=None, neck_channels=16, fusion_channels=8,
+                        out_channels=16)
     d["decoder"]["channels"] = [16, 8, 8]
     cfg = depth_config_from_dict(d)
     ck = tmp_path / "square.pt"
