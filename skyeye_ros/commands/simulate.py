@@ -29,6 +29,9 @@ def add_arguments(parser) -> None:
     parser.add_argument("--seed", default=0, type=int, metavar="S", help="town seed (default 0)")
     parser.add_argument("--pitch-deg", type=float, metavar="P",
                         help=f"camera pitch, positive = down (default {d['pitch_deg']:g})")
+    parser.add_argument("--tf-pitch-error-deg", type=float, metavar="E",
+                        help="record /tf_static with the camera pitch off by E degrees (positive = further down) from "
+                        "the --pitch-deg the images are rendered with: a miscalibrated camera (default 0)")
     parser.add_argument("--compressed", action="store_true", help="record the image as CompressedImage (jpeg)")
     parser.add_argument("--jpeg-quality", type=int, metavar="Q",
                         help=f"jpeg quality with --compressed (default {d['jpeg_quality']})")
@@ -69,7 +72,8 @@ def run(args) -> int:
         except ConfigError as exc:
             raise InputError(str(exc)) from None
     given = {k: v for k, v in (("pitch_deg", args.pitch_deg), ("jpeg_quality", args.jpeg_quality),
-                               ("depth_format", args.depth_format)) if v is not None}
+                               ("depth_format", args.depth_format), ("tf_pitch_error_deg", args.tf_pitch_error_deg))
+             if v is not None}
     summary = simulate(args.out, args.frames, size, args.seed, compressed=args.compressed, overwrite=args.overwrite,
                        config=config, topic_map=args.topics, progress=not args.quiet, **given)
     print(json.dumps({k: summary[k] for k in ("path", "frames", "image_wh", "frames_per_s", "topics")}))
