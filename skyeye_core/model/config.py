@@ -22,6 +22,7 @@ from ..geometry.grid import NAMED_GRIDS, GridSpec
 
 __all__ = [
     "BACKBONES",
+    "INPUT_NORMS",
     "EncoderConfig",
     "LiftingConfig",
     "FvHeadConfig",
@@ -51,6 +52,13 @@ BACKBONES: dict[str, tuple[tuple[int, ...], tuple[int, ...]]] = {
 }
 
 
+# input normalisation inside the network: name -> (mean RGB, std RGB) of [0, 1] pixels
+INPUT_NORMS: dict[str, tuple[tuple[float, float, float], tuple[float, float, float]]] = {
+    "imagenet": ((0.485, 0.456, 0.406), (0.229, 0.224, 0.225)),
+    "tf_lite": ((127.0 / 255.0,) * 3, (128.0 / 255.0,) * 3),
+}
+
+
 def _check_choice(owner: str, name: str, value: str, allowed: tuple[str, ...], why: str = "") -> None:
     if value not in allowed:
         extra = f" ({why})" if why else ""
@@ -71,6 +79,10 @@ class EncoderConfig:
         fusion_channels: width of each fused level; the wide map is 4x this (paper 4 x 128 = 512).
         out_channels: channels of ``feat_fused`` (paper 128), the map that is lifted.
         use_dpc: DPC blocks on P5/P6 (EfficientPS); False uses box blocks everywhere (cheaper).
+        input_norm: normalisation of the [0, 1] RGB input inside the network: ``imagenet`` (mean
+            0.485/0.456/0.406, std 0.229/0.224/0.225: torchvision's weights) or ``tf_lite`` (mean 127/255, std
+            128/255: what Google's EfficientNet-Lite checkpoints were trained with). With ``imagenet`` on Lite0
+            weights the stem sees its input ~2.2x too large; train-mode BatchNorm after the stem absorbs most of it.
     """
 
     backbone: str = "efficientnet_b3"
@@ -79,9 +91,11 @@ class EncoderConfig:
     fusion_channels: int = 128
     out_channels: int = 128
     use_dpc: bool = True
+    input_norm: str = "imagenet"
 
     def __post_init__(self) -> None:
         _check_choice("encoder", "backbone", self.backbone, tuple(BACKBONES))
+        _check_choice("encoder", "input_norm", self.input_norm, tuple(INPUT_NORMS))
         if isinstance(self.backbone_weights, str) and self.backbone_weights.lower() in ("none", ""):
             object.__setattr__(self, "backbone_weights", None)
         for n in ("neck_channels", "fusion_channels", "out_channels"):

@@ -23,7 +23,7 @@ import torch
 from torch import nn
 
 from ..errors import InputError
-from .config import BACKBONES, EncoderConfig, ModelConfig
+from .config import BACKBONES, INPUT_NORMS, EncoderConfig, ModelConfig
 from .efficientnet_lite import build_efficientnet_lite0, imagenet_weights_path, load_efficientnet_lite_weights
 from .fusion import FPNNeck, MultiScaleFusion
 from .layers import kaiming_init
@@ -113,11 +113,12 @@ class Encoder(nn.Module):
         kaiming_init(self.fusion)
         self.out_channels = cfg.out_channels
         self.wide_channels = cfg.wide_channels
-        self.register_buffer("mean", torch.tensor(IMAGENET_MEAN).view(1, 3, 1, 1), persistent=False)
-        self.register_buffer("std", torch.tensor(IMAGENET_STD).view(1, 3, 1, 1), persistent=False)
+        mean, std = INPUT_NORMS[cfg.input_norm]
+        self.register_buffer("mean", torch.tensor(mean).view(1, 3, 1, 1), persistent=False)
+        self.register_buffer("std", torch.tensor(std).view(1, 3, 1, 1), persistent=False)
 
     def normalise(self, image: torch.Tensor) -> torch.Tensor:
-        """ImageNet normalisation of ``(B, 3, H, W)`` RGB in [0, 1]."""
+        """The profile's input normalisation (``encoder.input_norm``) of ``(B, 3, H, W)`` RGB in [0, 1]."""
         return (image - self.mean) / self.std
 
     def backbone_taps(self, image: torch.Tensor) -> dict[int, torch.Tensor]:

@@ -13,6 +13,8 @@ encoder:
   fusion_channels: 32         # feat_wide = 128 channels
   out_channels: 32            # feat_fused, the lifted feature = C of V0 (no 3-D refinement)
   use_dpc: true
+  input_norm: imagenet        # the third wave's run; the Lite0 checkpoints were trained with tf_lite (127/128):
+                              # to be compared on the val seed (docs/model.md)
 lifting:
   depth_bins: 44              # one bin per 1.19 m voxel slice
   depth_hidden: 64

@@ -22,10 +22,10 @@ import torch
 import yaml
 
 from ..atomic import atomic_write_text
-from ..config import config_to_dict
+from ..config import ConfigError, config_to_dict
 from ..errors import InputError
 from ..model.checkpoint import read_checkpoint, recover_last, save_checkpoint
-from ..model.config import load_profile
+from ..model.config import load_profile, profile_from_dict, profile_to_dict
 from ..model.skyeye import SkyEyeNet
 from ..progress import progress as progress_bar
 from .config import TrainConfig, load_train_config, train_config_to_dict
@@ -70,13 +70,34 @@ def _load_init(net: SkyEyeNet, init: Path) -> dict:
     cfg, state, extra = read_checkpoint(init)
     # backbone_weights only says where the initial weights came from (a finalised checkpoint drops it)
     same_encoder = replace(cfg.encoder, backbone_weights=None) == replace(net.cfg.encoder, backbone_weights=None)
-    if cfg.name != net.cfg.name or cfg.grid != net.cfg.grid or not same_encoder or cfg.lifting != net.cfg.lifting:
-        raise InputError(f"--init {init}: checkpoint of profile {cfg.name!r}, but training profile {net.cfg.name!r}; "
-                         "initialise from a checkpoint of the same profile")
+    differs = [name for name, same in (("name", cfg.name == net.cfg.name), ("grid", cfg.grid == net.cfg.grid),
+                                       ("encoder", same_encoder), ("lifting", cfg.lifting == net.cfg.lifting)) if not same]
+    if differs:
+        raise InputError(f"--init {init}: checkpoint of profile {cfg.name!r} differs from the training profile "
+                         f"{net.cfg.name!r} in {', '.join(differs)}; initialise from a checkpoint of the same profile")
     result = net.load_state_dict(state, strict=False)
     if result.missing_keys or result.unexpected_keys:
         raise InputError(f"--init {init}: weights do not match the profile ({(result.missing_keys or result.unexpected_keys)[0]})")
     return extra
+
+
+def _profile_difference(a: dict, b: dict) -> str:
+    """The first profile section (``encoder``, ``lifting``, ...) in which two profile dicts differ, '' when equal;
+    ``backbone_weights`` only says where the initial weights came from and is not compared."""
+    def norm(d: dict) -> dict:
+        try:  # fill fields added since the checkpoint was written with their defaults
+            d = profile_to_dict(profile_from_dict(d))
+        except (ConfigError, TypeError, ValueError):
+            pass
+        d = {k: (dict(v) if isinstance(v, dict) else v) for k, v in d.items()}
+        if isinstance(d.get("encoder"), dict):
+            d["encoder"].pop("backbone_weights", None)
+        return d
+    na, nb = norm(a), norm(b)
+    for key in sorted(set(na) | set(nb)):
+        if na.get(key) != nb.get(key):
+            return key
+    return ""
 
 
 def _comparable(config: dict) -> dict:
@@ -162,6 +183,10 @@ def _train(extracts, stage, model_cfg, cfg: TrainConfig, run: Path, init, labels
     }
     if state is not None:
         old = state.get("config", {})
+        diff = _profile_difference(old.get("profile") or {}, run_config["profile"])
+        if diff:
+            raise InputError(f"{last}: trained with another model profile ({diff}); --resume needs the profile it was "
+                             "started with (or start a new run)")
         if _comparable(old) != _comparable(run_config) or old.get("percent") != percent or old.get("labels") != run_config["labels"]:
             raise InputError(f"{last}: trained with another config/percent/labels; --resume needs the same settings")
     # ---- data ----------------------------------------------------------------------

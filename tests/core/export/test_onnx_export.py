@@ -103,3 +103,21 @@ def test_cli_export_errors_and_model_report(tmp_path, capsys):
     assert rep["bev_shape"] == [20, 24] and rep["voxels"] == 12 * 4 * 10
     assert 0 < rep["params_m"] < 2 and rep["gmac"] > 0
     assert main(["model-report", "--profile", "nope"]) == 1
+
+
+def test_decoder_without_refinement_exports_and_matches_torch(tmp_path):
+    """The lite shape (no 3-D refinement, the 2-D BEV decoder) through the ONNX contract, same classes as torch."""
+    torch.manual_seed(1)
+    d = json.loads(json.dumps(TINY))
+    d["lifting"]["conv3d_channels"] = []
+    d["bev_head"] = {"decoder": [8, 4]}
+    net = SkyEyeNet(profile_from_dict(d))
+    K = default_intrinsics((128, 96))
+    calibrate_batchnorm(net, torch.rand(2, 3, 96, 128), torch.tensor(K, dtype=torch.float32).expand(2, 3, 3))
+    path = export(save_checkpoint(tmp_path / "dec.pt", net), tmp_path / "dec.onnx")
+    model = OnnxBevModel(path, num_threads=1)
+    rgb = np.random.default_rng(0).integers(0, 256, (96, 128, 3), dtype=np.uint8)
+    res = model.run(rgb, K)
+    cls, conf, _ = _torch_bev(net, rgb, K)
+    assert res.classes.shape == (10 * 2, 12 * 2) and (res.classes == cls).mean() >= 0.999
+    assert np.abs(res.confidence - conf).max() < 1e-3

@@ -107,11 +107,18 @@ def test_bad_input_is_one_clear_error(tiny_extract, tiny_profile, tmp_path):
     (tmp_path / "other.yaml").write_text(yaml.safe_dump(other))
     train([tiny_extract], stage="implicit", profile=str(tmp_path / "other.yaml"), out=tmp_path / "o", overrides=over,
           progress=False)
-    with pytest.raises(InputError, match="--init .*profile 'tiny2'.*'tiny'"):
+    with pytest.raises(InputError, match="--init .*profile 'tiny2'.*'tiny' in name, lifting"):
         train([tiny_extract], stage="explicit", profile=prof, out=tmp_path / "r5", init=tmp_path / "o" / "last.pt",
               overrides=over)
     with pytest.raises(InputError, match="nothing to resume"):
         train([tiny_extract], stage="explicit", profile=prof, out=tmp_path / "r6", resume=True, overrides=over)
+    # --resume with a profile that changed under the run (same name, another network) is refused by name
+    changed = yaml.safe_load(tiny_profile.read_text())
+    changed["bev_head"] = {"decoder": [8, 4]}
+    (tmp_path / "tiny_changed.yaml").write_text(yaml.safe_dump(changed))
+    with pytest.raises(InputError, match=r"another model profile \(bev_head\)"):
+        train([tiny_extract], stage="implicit", profile=str(tmp_path / "tiny_changed.yaml"), out=tmp_path / "o",
+              resume=True, overrides=over)
 
 
 def test_cli_trains_the_supervised_reference_and_reports_bad_input(tiny_extract, tiny_profile, tmp_path, capsys):
