@@ -31,10 +31,15 @@ venv: $(STAMP)
 lint: $(STAMP)
 	$(VENV)/bin/ruff check .
 
+# Two pytest processes: the ROS tests (DDS participants, executor threads) run apart from the torch-heavy core
+# tests; in one process, three fusion node tests lost every DDS message after ~10 min of core tests (2026-12-17),
+# while each directory passes on its own.
 test: $(STAMP) lint
-	@set +e; $(PY) -m pytest -q -ra tests; rc=$$?; \
-	if [ $$rc -eq 5 ]; then echo "make test: pytest collected no tests: treating as a failure"; exit 1; fi; \
-	exit $$rc
+	@set +e; rc=0; for part in tests/core tests/ros; do \
+	  $(PY) -m pytest -q -ra $$part; r=$$?; \
+	  if [ $$r -eq 5 ]; then echo "make test: pytest collected no tests in $$part: treating as a failure"; r=1; fi; \
+	  if [ $$r -ne 0 ]; then rc=$$r; fi; \
+	done; exit $$rc
 
 demo: $(STAMP)
 	$(VENV)/bin/skyeye demo
