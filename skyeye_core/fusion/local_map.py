@@ -11,16 +11,8 @@ contrary observations. A cell outside the frame's field of view (or unknown in t
 not touched: it keeps its evidence. The fused class is ``argmax_c e_c``, the fused confidence
 ``max_c e_c / sum_c e_c``; a cell never observed since it entered the window is unknown (255).
 
-Per frame the work is proportional to the observed cells and independent of the number of classes C: the state
-is cell-major (each cell's C scaled evidences and its 8 bookkeeping values are adjacent in memory), each group keeps
-its best class and that class's scaled evidence incrementally (a decay scales a whole group, so only the observed
-class can overtake its group's best), and the sum over classes is kept per group, so an observation reads and
-writes one evidence value and one 32-byte record instead of C values (issue 19; docs/fusion.md gives the tolerance
-against the previous implementation, which tests/core/fusion keeps as the reference).
-
-Memory is fixed by the map size and the frame shape (``n*n*(4*C + 42)`` bytes plus ``88*(Z+2)*(X+2)`` of work
-arrays: 33.4 MB at the lite grid for 80 m): the window re-centres by whole cells on a ring buffer, clearing only
-the cells that enter.
+Memory is fixed by the map size (``n*n*(8*C + 34)`` bytes with the preallocated work arrays: 28.4 MB at the lite
+grid for 80 m): the window re-centres by whole cells on a ring buffer, clearing only the cells that enter.
 """
 
 from __future__ import annotations
@@ -37,9 +29,6 @@ from .window import RollingWindow, ground_affine
 __all__ = ["LocalMap", "MapView", "decay_table"]
 
 _RENORM_BELOW = 1e-20  # a decay scale below this is folded into the evidence (float32 stays finite)
-# Columns of the per-cell record ``_aux`` (n*n, 8) float32; group 0 = static, 1 = dynamic.
-_G0, _G1, _SUM0, _SUM1, _TOP0, _TOP1, _BEST0, _BEST1 = range(8)
-_AUX_INIT = np.array([1.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0], np.float32)  # best ids are set per class list
 
 
 def decay_table(config: FusionConfig, class_names: tuple[str, ...] = BEV_CLASSES) -> np.ndarray:
@@ -98,58 +87,43 @@ class LocalMap:
         if not 1 <= self.num_classes < IGNORE_ID:
             raise InputError(f"LocalMap: {self.num_classes} classes; expected 1..254")
         self.window = RollingWindow(grid.bev_cell_m, self.config.size_m)
-        nn, C = self.window.n ** 2, self.num_classes
+        n = self.window.n
         self.decay = decay_table(self.config, self.class_names)  # (C,) per-class retention, for reference
-        # Evidence e_c = S[cell, c] * G[cell, group(c)]: one decay scale per group (static, dynamic) and cell, so an
-        # observation multiplies 2 scales and adds to one S entry. Per cell and group the record ``_aux`` also keeps
-        # the sum of S over the group's classes, the group's best class and its S (see the module docstring).
+        # Evidence e_c = S[c] * G[group(c)]: one scale per decay group (static, dynamic) per cell, so an
+        # observation multiplies 2 scales instead of C evidences and adds to one S entry only.
         dyn = {BEV_CLASSES[i] for i in BEV_DYNAMIC}
         self._group = np.array([1 if name in dyn else 0 for name in self.class_names], np.intp)  # (C,)
-        self._members = tuple(np.flatnonzero(self._group == j) for j in (0, 1))
-        self._group_decay = np.array([self.config.decay_static, self.config.decay_dynamic], np.float32)
-        self._aux_init = _AUX_INIT.copy()
-        for j in (0, 1):  # an empty group keeps TOP = 0 and never wins
-            self._aux_init[_BEST0 + j] = self._members[j][0] if self._members[j].size else 0
-        self._scaled = np.zeros((nn, C), np.float32)  # S, cell-major
-        self._aux = np.empty((nn, 8), np.float32)
-        self._aux[:] = self._aux_init
-        self._aux_rows = self._aux.view(np.dtype((np.void, self._aux.itemsize * 8))).reshape(-1)  # (n*n,) records
+        self._group_decay = np.array([[self.config.decay_static], [self.config.decay_dynamic]], np.float32)
+        self._scaled = np.zeros((self.num_classes, n * n), np.float32)  # S (C, n*n)
+        self._scale = np.ones((2, n * n), np.float32)  # G (2, n*n)
         self._id_lut = np.full(256, IGNORE_ID, np.uint8)  # ids the model does not list -> no observation
         self._id_lut[: self.num_classes] = np.arange(self.num_classes)
         self._dyn_lut = np.zeros(256, np.uint8)  # class id -> 1 for the dynamic group
         self._dyn_lut[: self.num_classes] = self._group
-        self._ones = np.ones(grid.bev_shape_zx, np.float32)  # the weights when no confidence is given
-        # Work arrays for the most map cells one frame can cover (the lattice points in a Z x X rectangle of the
-        # same cell size: at most (Z + 1)(X + 1)), allocated once: fresh multi-MB temporaries would cost page faults
-        # every frame.
-        nz, nx = grid.bev_shape_zx
-        self._alloc_work(min(nn, (nz + 2) * (nx + 2)))
-        self._classes = np.full(nn, IGNORE_ID, np.uint8)
-        self._confidence = np.zeros(nn, np.float32)
-        self._out_classes = np.empty(self.window.shape, np.uint8)
-        self._out_confidence = np.empty(self.window.shape, np.float32)
+        self._id_mask = np.int32((1 << max(1, (self.num_classes - 1).bit_length())) - 1)
+        self._class_ids = np.arange(self.num_classes, dtype=np.int32)[:, None]
+        self._work_g = np.empty(2 * n * n, np.float32)
+        self._work_e = np.empty(self.num_classes * n * n, np.float32)
+        self._work_i = np.empty(n * n, np.intp)
+        self._classes = np.full(n * n, IGNORE_ID, np.uint8)
+        self._confidence = np.zeros(n * n, np.float32)
+        self._out_classes = np.empty((n, n), np.uint8)
+        self._out_confidence = np.empty((n, n), np.float32)
         self.ground_z_m = 0.0
         self.frames = 0
         self.started = False
-
-    def _alloc_work(self, cells: int) -> None:
-        self._work_rec = np.empty((cells, 8), np.float32)
-        self._work_soa = np.empty(8 * cells, np.float32)
-        self._work_i = np.empty(cells, np.intp)
-        self._work_f = np.empty((4, cells), np.float32)
 
     # ---- state ---------------------------------------------------------------------
     @property
     def nbytes(self) -> int:
         """Bytes held by the map's arrays (fixed by the size, never by the drive's length)."""
-        return sum(a.nbytes for a in (self._scaled, self._aux, self._classes, self._confidence, self._out_classes,
-                                      self._out_confidence, self._work_rec, self._work_soa, self._work_i,
-                                      self._work_f))
+        return sum(a.nbytes for a in (self._scaled, self._scale, self._classes, self._confidence, self._out_classes,
+                                      self._out_confidence, self._work_g, self._work_e, self._work_i))
 
     def reset(self) -> None:
         """Forget everything (after an odometry jump); the next update places the window again."""
         self._scaled.fill(0.0)
-        self._aux[:] = self._aux_init
+        self._scale.fill(1.0)
         self._classes.fill(IGNORE_ID)
         self._confidence.fill(0.0)
         self.frames = 0
@@ -164,14 +138,14 @@ class LocalMap:
             return
         rows, cols = self.window.move_to(ox, oy)
         n = self.window.n
-        sc = self._scaled.reshape(n, n, -1)
-        aux = self._aux.reshape(n, n, 8)
+        sc = self._scaled.reshape(-1, n, n)
+        g = self._scale.reshape(2, n, n)
         cl = self._classes.reshape(n, n)
         cf = self._confidence.reshape(n, n)
         for r in rows:
-            sc[r], aux[r], cl[r], cf[r] = 0.0, self._aux_init, IGNORE_ID, 0.0
+            sc[:, r], g[:, r], cl[r], cf[r] = 0.0, 1.0, IGNORE_ID, 0.0
         for c in cols:
-            sc[:, c], aux[:, c], cl[:, c], cf[:, c] = 0.0, self._aux_init, IGNORE_ID, 0.0
+            sc[:, :, c], g[:, :, c], cl[:, c], cf[:, c] = 0.0, 1.0, IGNORE_ID, 0.0
 
     # ---- fusion ----------------------------------------------------------------------
     def update(self, classes_zx: np.ndarray, confidence_zx: np.ndarray | None, T_odom_grid: np.ndarray,
@@ -193,7 +167,7 @@ class LocalMap:
         if cls.shape != self.grid.bev_shape_zx or cls.dtype != np.uint8:
             raise InputError(f"bev_classes: expected uint8 {self.grid.bev_shape_zx}, got {cls.dtype} {cls.shape}")
         if confidence_zx is None:
-            conf = self._ones
+            conf = np.ones(cls.shape, np.float32)
         else:
             conf = np.asarray(confidence_zx, dtype=np.float32)
             if conf.shape != cls.shape:
@@ -205,96 +179,59 @@ class LocalMap:
         ok = cv2.compare(conf, float(minc), cv2.CMP_GE) if minc > 0 else cv2.compare(conf, 0.0, cv2.CMP_GT)
         cls = cv2.bitwise_or(cv2.LUT(cls, self._id_lut), cv2.bitwise_not(ok))
         T = np.asarray(T_odom_grid, dtype=np.float64)
-        affine = ground_affine(T, ground_y_m)  # validates the pose before anything changes (once per frame)
+        ground_affine(T, ground_y_m)  # validates the pose before anything changes
         if recentre or not self.started:
             self.recentre(self.window.centre_point(T, self.config.centre_ahead_m))
         self.ground_z_m = float(T[2, 1] * ground_y_m + T[2, 3])
-        s = self.window.sample_frame(self.grid, cls, conf, T, ground_y_m, affine=affine)
+        s = self.window.sample_frame(self.grid, np.ascontiguousarray(cls), np.ascontiguousarray(conf), T, ground_y_m)
         self.frames += 1
         if s.idx.size:
             self._fuse(s.idx, s.k, s.w)
         return int(s.idx.size)
 
     def _fuse(self, idx: np.ndarray, k: np.ndarray, w: np.ndarray) -> None:
-        """Apply one observation (class ``k`` (N,) uint8, weight ``w`` (N,) float32) to each storage cell ``idx``
-        (N,) (distinct cells): 2 decay scales, 1 evidence entry and the group's sum and best per cell.
+        """Apply one observation (class ``k``, weight ``w``) to each storage cell ``idx`` (distinct cells).
 
-        The cells are split by the observed class's group, so every step is plain arithmetic on contiguous
-        vectors (no per-cell select); the records are gathered whole (32 bytes per cell), transposed to 8 planes
-        for the arithmetic and scattered back whole.
+        Work arrays are preallocated (``_work_*``): fresh multi-MB temporaries cost page faults every frame.
         """
-        dyn = cv2.LUT(k, self._dyn_lut).reshape(-1).view(bool)
-        n_dyn = int(np.count_nonzero(dyn))
-        if n_dyn == 0 or n_dyn == idx.size:
-            self._fuse_group(int(n_dyn > 0), idx, k, w)
-            return
-        stat = ~dyn
-        self._fuse_group(0, idx[stat], k[stat], w[stat])
-        self._fuse_group(1, idx[dyn], k[dyn], w[dyn])
-
-    def _fuse_group(self, j: int, idx: np.ndarray, k: np.ndarray, w: np.ndarray) -> None:
-        """:meth:`_fuse` for cells whose observed class is in group ``j`` (0 static, 1 dynamic)."""
-        N, C = idx.size, self.num_classes
-        if N > self._work_i.size:  # never for a frame on the map's own cell size; kept for safety
-            self._alloc_work(self._classes.size)
-        rec = self._work_rec[:N]  # (N, 8) records of the observed cells
-        np.take(self._aux, idx, axis=0, out=rec, mode="clip")
-        planes = self._work_soa[: 8 * N].reshape(8, N)
-        cv2.transpose(rec, planes)
-        g0, g1, sum0, sum1, top0, top1, best0, best1 = planes
-        g0 *= self._group_decay[0]
-        g1 *= self._group_decay[1]
-        if min(g0.min(), g1.min()) < _RENORM_BELOW:  # fold the scales into S (rare: ~90 observations at decay 0.6)
-            self._fold(idx, planes)
-        f0, f1, f2, f3 = (v[:N] for v in self._work_f)
-        inc = np.divide(w, planes[_G0 + j], out=f0)  # the vote in S units
-        flat = self._work_i[:N]
-        np.multiply(idx, C, out=flat)
-        flat += k
-        sf = self._scaled.reshape(-1)
-        sk = np.take(sf, flat, out=f1)
-        sk += inc
-        sf[flat] = sk
-        planes[_SUM0 + j] += inc
-        # Only k can overtake its group's best (a decay scales the whole group); ties go to the higher class id, as
-        # an argmax over ids. Class ids are small integers in float32: the arithmetic select below is exact.
-        top, best = planes[_TOP0 + j], planes[_BEST0 + j]
-        kf = f2
-        np.copyto(kf, k)
-        over = (sk > top) | ((sk == top) & (kf > best))
-        np.maximum(top, sk, out=top)
-        kf -= best
-        kf *= over
-        best += kf
-        # Fused class and confidence from the two groups' bests and sums.
-        e0 = np.multiply(top0, g0, out=f1)
-        e1 = np.multiply(top1, g1, out=f2)
-        pick1 = (e1 > e0) | ((e1 == e0) & (best1 > best0))
-        cls = np.subtract(best1, best0, out=f3)
-        cls *= pick1
-        cls += best0
-        self._classes[idx] = cls
-        total = np.multiply(sum0, g0, out=f0)
-        np.multiply(sum1, g1, out=f3)
-        total += f3
-        np.maximum(e0, e1, out=e0)
-        np.divide(e0, total, out=e0, where=total > 0)
-        np.minimum(e0, 1.0, out=e0)
-        self._confidence[idx] = e0
-        cv2.transpose(planes, rec)
-        np.put(self._aux_rows, idx, rec.view(self._aux_rows.dtype).reshape(-1))  # whole records: 3x a row setitem
-
-    def _fold(self, idx: np.ndarray, planes: np.ndarray) -> None:
-        """Fold tiny decay scales of the (8, N) record ``planes`` of storage cells ``idx`` into S, sums and tops."""
-        low = np.flatnonzero(np.minimum(planes[_G0], planes[_G1]) < _RENORM_BELOW)
-        cells = idx[low]
+        nn, C, N = self._classes.size, self.num_classes, idx.size
+        idx = idx.astype(np.intp, copy=False)
+        g = self._work_g[: 2 * N].reshape(2, N)
+        np.take(self._scale, idx, axis=1, out=g, mode="clip")
+        g *= self._group_decay
+        low = np.flatnonzero(np.minimum(g[0], g[1]) < _RENORM_BELOW)
+        if low.size:  # fold the scale into S for those cells (rare: after ~90 observations at decay 0.6)
+            cells = idx[low]
+            for j in (0, 1):
+                members = np.flatnonzero(self._group == j)
+                if members.size:
+                    self._scaled[np.ix_(members, cells)] *= g[j, low]
+            g[:, low] = 1.0
         for j in (0, 1):
-            g = planes[_G0 + j, low]
-            if self._members[j].size:
-                self._scaled[np.ix_(cells, self._members[j])] *= g[:, None]
-            planes[_SUM0 + j, low] *= g
-            planes[_TOP0 + j, low] *= g
-            planes[_G0 + j, low] = 1.0
+            self._scale[j][idx] = g[j]
+        flat = self._work_i[:N]
+        np.multiply(k, nn, out=flat, dtype=np.intp)
+        flat += idx
+        sf = self._scaled.reshape(-1)
+        dyn = cv2.LUT(k, self._dyn_lut).reshape(-1).view(bool)
+        inc = np.where(dyn, g[1], g[0])  # the scale of each observed class's group
+        np.divide(w, inc, out=inc)
+        sf[flat] += inc
+        e = self._work_e[: C * N].reshape(C, N)
+        np.take(self._scaled, idx, axis=1, out=e, mode="clip")  # scaled evidence after the update
+        for c in range(C):
+            e[c] *= g[self._group[c]]  # -> evidence
+        total = np.add.reduce(e, axis=0)
+        # argmax over classes: the class id goes into the low mantissa bits of each non-negative float32 (its bit
+        # pattern orders like its value), so one maximum gives the best value (to 1e-6) and its class.
+        ek = e.view(np.int32)
+        np.bitwise_and(ek, ~self._id_mask, out=ek)
+        ek |= self._class_ids
+        top_key = np.maximum.reduce(ek, axis=0)
+        self._classes[idx] = top_key & self._id_mask
+        top = (top_key & ~self._id_mask).view(np.float32)
+        np.divide(top, total, out=top, where=total > 0)
+        self._confidence[idx] = top
 
     # ---- outputs -----------------------------------------------------------------------
     def view(self, copy: bool = False) -> MapView:
@@ -312,7 +249,7 @@ class LocalMap:
         if not inside[0]:
             return np.zeros(self.num_classes, np.float32)
         i = self.window.storage_index(gx, gy)[0]
-        return self._scaled[i] * self._aux[i, _G0 + self._group]
+        return self._scaled[:, i] * self._scale[self._group, i]
 
     def lookup(self, xy_m: np.ndarray) -> np.ndarray:
         """Fused class (N,) uint8 of odom points ``xy_m`` (N, 2); 255 outside the window or unknown."""

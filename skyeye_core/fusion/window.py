@@ -47,7 +47,7 @@ def ground_affine(T_odom_grid: np.ndarray, ground_y_m: float) -> tuple[np.ndarra
 
 
 class FrameSamples:
-    """Map cells covered by one frame: ``idx`` (N,) integer storage indices, ``k`` (N,) uint8 class ids,
+    """Map cells covered by one frame: ``idx`` (N,) int32 storage indices, ``k`` (N,) uint8 class ids,
     ``w`` (N,) float32 weights of the frame cell each one takes."""
 
     __slots__ = ("idx", "k", "w")
@@ -140,8 +140,7 @@ class RollingWindow:
 
     # ---- where a frame lands ---------------------------------------------------------
     def sample_frame(self, grid: GridSpec, classes_zx: np.ndarray, weight_zx: np.ndarray, T_odom_grid: np.ndarray,
-                     ground_y_m: float, rows_cols: tuple[np.ndarray, np.ndarray] | None = None,
-                     affine: tuple[np.ndarray, np.ndarray] | None = None) -> FrameSamples:
+                     ground_y_m: float, rows_cols: tuple[np.ndarray, np.ndarray] | None = None) -> FrameSamples:
         """The window cells whose centre falls in an observed cell of the frame, with that cell's class and weight.
 
         Args:
@@ -151,58 +150,27 @@ class RollingWindow:
             T_odom_grid: (4, 4) pose of the frame's grid frame in odom at the frame's stamp.
             ground_y_m: grid-frame y of the ground (the camera height).
             rows_cols: the (Z, X) indices of rows and columns holding any observation (computed if None).
-            affine: ``ground_affine(T_odom_grid, ground_y_m)`` when the caller has it (computed if None).
         Returns:
-            :class:`FrameSamples`: storage index ``idx`` (ascending), class ``k`` and weight ``w`` of each covered
-            map cell.
-        """
-        stores = self.warp_frame(grid, classes_zx, weight_zx, T_odom_grid, ground_y_m, rows_cols, affine)
-        if stores is None:
-            return FrameSamples.empty()
-        k_store, w_store, row_pieces = stores
-        parts = []
-        for r_sl in sorted(row_pieces, key=lambda r: r.start):  # only the box's storage rows hold this frame
-            k_rows = k_store[r_sl].reshape(-1)
-            f = np.flatnonzero(k_rows != 255)
-            parts.append((f + r_sl.start * self.n, k_rows[f], w_store[r_sl].reshape(-1)[f]))
-        if len(parts) == 1:
-            return FrameSamples(*parts[0])
-        return FrameSamples(*(np.concatenate([p[i] for p in parts]) for i in range(3)))
-
-    def warp_frame(self, grid: GridSpec, classes_zx: np.ndarray, weight_zx: np.ndarray, T_odom_grid: np.ndarray,
-                   ground_y_m: float, rows_cols: tuple[np.ndarray, np.ndarray] | None = None,
-                   affine: tuple[np.ndarray, np.ndarray] | None = None,
-                   ) -> tuple[np.ndarray, np.ndarray, list[slice]] | None:
-        """The frame resampled onto the window's storage (the dense form of :meth:`sample_frame`, same arguments).
-
-        Returns:
-            ``(k_store (n, n) uint8, w_store (n, n) float32, row_pieces)`` in storage layout (scratch arrays reused
-            by the next call): within the storage rows ``row_pieces`` (at most 2 slices), the class each storage
-            cell takes, 255 where none, and its weight (stale where the class is 255; rows outside the pieces are
-            stale); None when the frame covers no window cell.
+            :class:`FrameSamples`: storage index ``idx``, class ``k`` and weight ``w`` of each covered map cell.
         """
         import cv2  # nearest-neighbour affine resampling (exact cell lookups, ~0.2 ms for a lite frame)
 
         nz, nx = grid.bev_shape_zx
         if classes_zx.shape != (nz, nx) or weight_zx.shape != (nz, nx):
             raise InputError(f"BEV frame has shape {classes_zx.shape}; expected the grid's (Z, X) = {(nz, nx)}")
-        classes_zx = np.ascontiguousarray(classes_zx, np.uint8)
-        weight_zx = np.ascontiguousarray(weight_zx, np.float32)
-        if rows_cols is None:  # the observed sub-rectangle, in one OpenCV pass
-            col0, row0, w_obs, h_obs = cv2.boundingRect(cv2.compare(classes_zx, 255, cv2.CMP_NE))
-            col1, row1 = col0 + w_obs, row0 + h_obs
-        else:
-            rows_any, cols_any = rows_cols
-            if rows_any.size == 0:
-                return None
-            col0, col1, row0, row1 = cols_any[0], cols_any[-1] + 1, rows_any[0], rows_any[-1] + 1
-        if col1 <= col0 or row1 <= row0:
-            return None
-        A, b = ground_affine(T_odom_grid, ground_y_m) if affine is None else affine
+        if rows_cols is None:
+            obs = classes_zx != 255
+            rows_cols = (np.flatnonzero(obs.any(axis=1)), np.flatnonzero(obs.any(axis=0)))
+        rows_any, cols_any = rows_cols
+        if rows_any.size == 0:
+            return FrameSamples.empty()
+        A, b = ground_affine(T_odom_grid, ground_y_m)
         c_src = grid.bev_cell_m
         # Bounding box, in global map cells, of the frame's observed sub-rectangle.
-        x0, x1 = grid.x_min_m + col0 * c_src, grid.x_min_m + col1 * c_src
-        z0, z1 = grid.z_min_m + row0 * c_src, grid.z_min_m + row1 * c_src
+        x0 = grid.x_min_m + cols_any[0] * c_src
+        x1 = grid.x_min_m + (cols_any[-1] + 1) * c_src
+        z0 = grid.z_min_m + rows_any[0] * c_src
+        z1 = grid.z_min_m + (rows_any[-1] + 1) * c_src
         corners = np.array([[x0, z0], [x1, z0], [x0, z1], [x1, z1]]) @ A.T + b
         c = self.cell_m
         gx0 = max(self.ox, math.floor(corners[:, 0].min() / c))
@@ -210,7 +178,7 @@ class RollingWindow:
         gy0 = max(self.oy, math.floor(corners[:, 1].min() / c))
         gy1 = min(self.oy + self.n, math.floor(corners[:, 1].max() / c) + 1)
         if gx1 <= gx0 or gy1 <= gy0:
-            return None
+            return FrameSamples.empty()
         # Map cell (gx, gy), centre p = ((gx + 0.5) c, (gy + 0.5) c), takes the frame cell containing
         # (x_g, z_g) = Ainv @ (p - b). In OpenCV pixel-centre coordinates u = (x_g - x_min) / c_src - 0.5 the
         # nearest pixel is floor(u + 0.5) = that cell's index, so each ring piece of the box is one inverse
@@ -219,10 +187,8 @@ class RollingWindow:
         base = np.array([grid.x_min_m, grid.z_min_m]) / c_src + 0.5
         flags = cv2.INTER_NEAREST | cv2.WARP_INVERSE_MAP
         k_store, w_store = self._scratch()
-        row_pieces = []
+        k_store.fill(255)
         for r_sl, gyp in self._pieces(gy0, gy1):
-            k_store[r_sl].fill(255)
-            row_pieces.append(r_sl)
             for c_sl, gxp in self._pieces(gx0, gx1):
                 p0 = np.array([(gxp + 0.5) * c - b[0], (gyp + 0.5) * c - b[1]]) / c
                 off = Ai @ p0 - base
@@ -232,7 +198,9 @@ class RollingWindow:
                                borderMode=cv2.BORDER_CONSTANT, borderValue=255)
                 cv2.warpAffine(weight_zx, M, size, dst=w_store[r_sl, c_sl], flags=flags,
                                borderMode=cv2.BORDER_CONSTANT, borderValue=0)
-        return k_store, w_store, row_pieces
+        k_flat = k_store.reshape(-1)
+        idx = np.flatnonzero(k_flat != 255)
+        return FrameSamples(idx, k_flat[idx], w_store.reshape(-1)[idx])
 
     def _pieces(self, g0: int, g1: int) -> list[tuple[slice, int]]:
         """Storage slices of global indices [g0, g1) (at most two: the ring wraps), with each one's first index."""

@@ -120,7 +120,7 @@ def test_recentre_by_whole_cells_shifts_content_exactly_without_reallocation():
     cls = rng.integers(0, len(BEV_CLASSES), GRID.bev_shape_zx).astype(np.uint8)
     m.update(cls, rng.random(GRID.bev_shape_zx).astype(np.float32), T, H_M)
     before = m.view(copy=True)
-    buffers = [m._scaled, m._aux, m._classes, m._confidence]
+    buffers = [m._scaled, m._scale, m._classes, m._confidence]
     ptrs = [b.__array_interface__["data"][0] for b in buffers]
     nbytes = m.nbytes
     c = m.window.cell_m
