@@ -4,7 +4,8 @@ The network (Tan & Le 2019, "Lite" variant for mobile/CPU: no squeeze-excitation
 stem and head widths) as a plain ``nn.Sequential``: index 0 is the stem (3x3/2 conv, BN, ReLU6),
 index ``i + 1`` is MBConv block ``i`` (16 blocks, block 15 ends at stride 32, 320 channels). The
 1x1 head conv and the classifier are not built: the taps at strides 2, 4, 8, 16, 32 are the
-outputs of indices ``(1, 3, 5, 11, 16)`` with ``(16, 24, 40, 112, 320)`` channels.
+outputs of indices ``(1, 3, 5, 11, 16)`` with ``(16, 24, 40, 112, 320)`` channels (the one table of them:
+``skyeye_core.model.config.BACKBONES["efficientnet_lite0"]``).
 
 Padding: every convolution is padded symmetrically by ``k // 2`` (PyTorch's usual padding), not
 TensorFlow's asymmetric "same" padding the weights were trained with. Exported to ONNX, "same"
@@ -32,7 +33,6 @@ from ..errors import InputError
 
 __all__ = [
     "LITE0_BLOCKS",
-    "LITE0_TAPS",
     "MBConv",
     "build_efficientnet_lite0",
     "imagenet_weights_path",
@@ -54,8 +54,6 @@ LITE0_BLOCKS: tuple[tuple[int, int, int, int, int, int], ...] = (
     (5, 2, 6, 112, 192, 4),
     (3, 1, 6, 192, 320, 1),
 )
-# Sequential indices of the stride 2, 4, 8, 16, 32 taps and their channels.
-LITE0_TAPS: tuple[tuple[int, ...], tuple[int, ...]] = ((1, 3, 5, 11, 16), (16, 24, 40, 112, 320))
 
 # The head (1x1 conv to 1280, BN, classifier) lies past the stride-32 tap: its keys are dropped.
 _DROPPED = re.compile(r"^(_conv_head|_bn1|_fc)\.")
