@@ -20,7 +20,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from ..errors import InputError
-from ..geometry import GridSpec
+from ..geometry import GridSpec, R_cam_grid_of_mount, level_image, levelling_angles_deg, needs_levelling
 from ..labels import REDUCTION_RULE, gt_reduction
 from .bev_metrics import BevMetrics, table1_markdown
 from .ipm import ipm_bev
@@ -45,7 +45,7 @@ def gt_frames(ex: Extract, command: str = "skyeye evaluate") -> list[int]:
 
 def evaluate(model: Any, extract_dirs: str | Path | Extract | Iterable[str | Path | Extract], baseline: str | None = None, *, every: int = 1, max_frames: int | None = None,
              num_threads: int = 0, progress: bool = False, name: str | None = None,
-             command: str = "skyeye evaluate", grid: GridSpec | None = None) -> dict:
+             command: str = "skyeye evaluate", grid: GridSpec | None = None, level: bool = True) -> dict:
     """Score ``model`` on the BEV GT of ``extract_dirs``.
 
     Args:
@@ -61,6 +61,9 @@ def evaluate(model: Any, extract_dirs: str | Path | Extract | Iterable[str | Pat
         command: named in error messages.
         grid: the BEV grid to score on (default: the model's; without a model, each extract's); the GT is reduced to
             it by :func:`skyeye_core.labels.gt_reduction`.
+        level: a camera mounted with pitch or roll (the extract's ``T_base_cam``) has its images levelled
+            (:func:`skyeye_core.geometry.level_image`) before the model sees them, so the prediction lies in the
+            levelled grid of the GT and IPM; False feeds the images as recorded.
     Returns:
         ``{"model": {"name", "path", "profile", "image_wh", "grid"} | None, "metrics": BevMetrics.result() | None,
         "baselines": {"ipm": result}, "extracts": [{"dir", "frames", "image_wh", "metrics", "baselines"}],
@@ -92,6 +95,13 @@ def evaluate(model: Any, extract_dirs: str | Path | Extract | Iterable[str | Pat
     for (ex, _), red in zip(plans, reducers):
         if red.applied:
             print(red.notice(f"{command}: {ex.root}"), file=sys.stderr)
+    levelling = [R_cam_grid_of_mount(ex.T_base_cam) if level and pred is not None else None for ex, _ in plans]
+    for (ex, _), R in zip(plans, levelling):
+        if needs_levelling(R):
+            pitch, roll = levelling_angles_deg(R)
+            print(f"{command}: {ex.root}: camera mounted {pitch:+.2f} deg pitch (down), {roll:+.2f} deg roll "
+                  "(manifest T_base_cam): images levelled before the model (--no-level feeds them as recorded)",
+                  file=sys.stderr)
     total = BevMetrics()
     total_ipm = BevMetrics()
     per_extract = []
@@ -102,13 +112,13 @@ def evaluate(model: Any, extract_dirs: str | Path | Extract | Iterable[str | Pat
     t0 = time.perf_counter()
     t_model = 0.0
     try:
-        for (ex, frames), red in zip(plans, reducers):
+        for (ex, frames), red, R_level in zip(plans, reducers, levelling):
             m, m_ipm = BevMetrics(), BevMetrics()
             for i in frames:
                 gt = red(ex.bev_gt(i))
                 K = ex.K_of(i)
                 if pred is not None:
-                    rgb = ex.rgb(i)
+                    rgb = level_image(ex.rgb(i), K, R_level)
                     ts = time.perf_counter()
                     p = pred.predict(rgb, K)
                     t_model += time.perf_counter() - ts
@@ -124,6 +134,7 @@ def evaluate(model: Any, extract_dirs: str | Path | Extract | Iterable[str | Pat
             total_ipm.merge(m_ipm)
             per_extract.append({
                 "dir": str(ex.root), "frames": len(frames), "image_wh": list(ex.image_wh), "gt_reduction": red.factor,
+                "levelled_pitch_roll_deg": list(levelling_angles_deg(R_level)) if needs_levelling(R_level) else None,
                 "metrics": m.result() if pred is not None else None,
                 "baselines": {"ipm": m_ipm.result()} if baseline else {},
             })

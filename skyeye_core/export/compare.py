@@ -80,7 +80,7 @@ def difference_markdown(name_a: str, name_b: str, ra: dict, rb: dict) -> str:
 def compare_models(model_a: Any, model_b: Any, extract_dirs: str | Path | Iterable[str | Path], *,
                    every: int = 1, max_frames: int | None = None, num_threads: int = 0, progress: bool = False,
                    name: str | None = None, name_b: str | None = None, baseline: str | None = None,
-                   command: str = "skyeye evaluate") -> dict:
+                   command: str = "skyeye evaluate", level: bool = True) -> dict:
     """Score ``model_a`` and ``model_b`` on the same frames and cells (see the module docstring).
 
     Args: as :func:`skyeye_core.evaluate.evaluate`; ``name_b`` names the second model's row (default its file stem).
@@ -100,9 +100,9 @@ def compare_models(model_a: Any, model_b: Any, extract_dirs: str | Path | Iterab
         raise InputError(f"{command}: --compare: input sizes differ ({pa.image_wh} vs {pb.image_wh})")
     pair = PairPredictor(pa, pb)
     res = evaluate(pair, extract_dirs, baseline=baseline, every=every, max_frames=max_frames, progress=progress,
-                   command=command)
+                   command=command, level=level)
     res_b = evaluate(_Replay(pb.name, pb.grid, pb.image_wh, pair.b_preds), extract_dirs, every=every,
-                     max_frames=max_frames, command=command)
+                     max_frames=max_frames, command=command, level=level)
     ra, rb = res["metrics"], res_b["metrics"]
     n = max(res["frames"], 1)
     if isinstance(model_a, (str, Path)) and res["model"] is not None:

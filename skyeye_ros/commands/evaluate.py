@@ -20,6 +20,8 @@ def add_arguments(p) -> None:
     p.add_argument("--threads", type=int, default=0, metavar="N", help="torch / onnxruntime threads (0 = default)")
     p.add_argument("--compare", metavar="MODEL2", help="also score MODEL2 (e.g. the int8 export) on the same frames and "
                    "print the per-class IoU difference MODEL2 - MODEL")
+    p.add_argument("--no-level", action="store_true", help="feed the images of a pitched or rolled camera as recorded "
+                   "(default: levelled by the manifest's T_base_cam, so the prediction lies in the GT's levelled grid)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
 
 
@@ -40,10 +42,11 @@ def run(args) -> int:
             raise InputError("--compare: needs a MODEL (not 'none')")
         res = compare_models(model, args.compare, args.extracts, baseline=args.baseline, every=args.every,
                              max_frames=args.max_frames, num_threads=args.threads, progress=not args.no_progress,
-                             name=args.name)
+                             name=args.name, level=not args.no_level)
     else:
         res = evaluate(model, args.extracts, baseline=args.baseline, every=args.every, max_frames=args.max_frames,
-                       num_threads=args.threads, progress=not args.no_progress, name=args.name)
+                       num_threads=args.threads, progress=not args.no_progress, name=args.name,
+                       level=not args.no_level)
     print(res["table_md"], end="")
     absent = [n for r in ([res["metrics"]] if res["metrics"] else []) + list(res["baselines"].values())
               for n, p in r["present"].items() if not p]

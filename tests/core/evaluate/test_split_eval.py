@@ -205,3 +205,60 @@ def test_onnx_model_that_says_road_everywhere_scores_road_share(tiny, tmp_path, 
     assert res["metrics"]["per_class"]["road"] == pytest.approx(road_share, abs=1e-3)  # TP = road, FP = the rest
     assert res["metrics"]["per_class"]["car"] == 0.0 and res["metrics"]["present"]["car"]
     assert "| road |" in capsys.readouterr().out
+
+
+def _pitched_world_fv(K_, T_base_cam, w, h):
+    """FV labels of a flat world (road, sidewalk left of x = -2.25 m, terrain beyond z = 12.25 m, sky) seen by a camera
+    mounted with ``T_base_cam`` 1.5 m above the ground, rendered by intersecting each pixel's ray with the ground."""
+    from skyeye_core.geometry import R_cam_grid_of_mount
+
+    R = R_cam_grid_of_mount(T_base_cam)
+    u, v = np.meshgrid(np.arange(w, dtype=np.float64), np.arange(h, dtype=np.float64))
+    rays_cam = np.stack([u, v, np.ones_like(u)], -1) @ np.linalg.inv(K_).T
+    rays = rays_cam @ R  # grid frame (R.T @ ray for each pixel)
+    fv = np.full((h, w), fv_id("sky"), np.uint8)
+    ground = rays[..., 1] > 1e-6
+    t = np.where(ground, 1.5 / np.where(ground, rays[..., 1], 1.0), 0.0)
+    x, z = rays[..., 0] * t, rays[..., 2] * t
+    fv[ground] = fv_id("road")
+    fv[ground & (x < -2.25)] = fv_id("sidewalk")  # boundaries on cell edges, not centres
+    fv[ground & (z > 12.25)] = fv_id("terrain")
+    return fv
+
+
+def test_pitched_camera_images_are_levelled_so_a_level_camera_model_matches_the_gt(tmp_path):
+    """Known answer: a 'model' that projects the image it sees as a level camera would (IPM with a level mounting)
+    reproduces the GT of a camera pitched 4 degrees down only when evaluate levels the images first."""
+    from skyeye_core.sim.drive import make_T_base_cam
+
+    K4 = make_K(400.0, 400.0, 201.5, 161.5)  # the module K for a 4x larger image (fine IPM sampling)
+
+    T_pitched, T_level = make_T_base_cam(4.0, height_m=1.5), make_T_base_cam(0.0, height_m=1.5)
+    fv = _pitched_world_fv(K4, T_pitched, 4 * W, 4 * H)
+    gt = ipm_bev(fv, K4, T_pitched, GRID)
+    frames = [ArrayFrame(stamp_ns=i * 100_000_000, T_odom_cam=make_T(np.eye(3), [0.0, 0.0, float(i)]),
+                         rgb=np.repeat(fv[:, :, None], 3, axis=2), fv_labels=fv, bev_gt=gt) for i in range(2)]
+    ex = write_extract(tmp_path / "pitched", K4, T_pitched, frames, grid=GRID)
+
+    class LevelCameraIPM:
+        name, grid, image_wh = "level-ipm", GRID, None
+
+        def predict(self, image_rgb, K_):
+            return ipm_bev(image_rgb[:, :, 0], K_, T_level, GRID)
+
+    class IdealLevelCamera(LevelCameraIPM):  # the same world rendered by a level camera: the best levelling can do
+        def predict(self, image_rgb, K_):
+            return ipm_bev(_pitched_world_fv(K_, T_level, 4 * W, 4 * H), K_, T_level, GRID)
+
+    levelled = evaluate(LevelCameraIPM(), ex)
+    raw = evaluate(LevelCameraIPM(), ex, level=False)
+    ideal = evaluate(IdealLevelCamera(), ex)
+    assert levelled["extracts"][0]["levelled_pitch_roll_deg"] == pytest.approx([4.0, 0.0], abs=1e-6)
+    assert raw["extracts"][0]["levelled_pitch_roll_deg"] is None
+    # the two cameras' IPMs sample the ground at different pixels, so even the ideal differs from the GT far away;
+    # the levelled images come within 1 pp of it (bilinear resampling of label ids only disturbs boundaries)
+    for c in ("road", "sidewalk", "terrain"):
+        assert levelled["metrics"]["per_class"][c] == pytest.approx(ideal["metrics"]["per_class"][c], abs=1.0), c
+        assert levelled["metrics"]["per_class"][c] > 90.0, c
+    assert ideal["metrics"]["miou_present"] > 80.0
+    assert levelled["metrics"]["miou_present"] > raw["metrics"]["miou_present"] + 15.0
