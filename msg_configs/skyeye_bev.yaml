@@ -17,6 +17,7 @@ skyeye_bev:
     grid_frame: ""                   # "": the image's optical frame, grid on the ground; or a body frame (base_link)
     camera_to_grid_frame_xyz: [0.0, 0.0, 0.0]                    # camera optical frame in grid_frame, metres
     camera_to_grid_frame_rpy: [-1.5707963267948966, 0.0, -1.5707963267948966]  # radians (level camera along +x)
+    level_camera: true               # pitch/roll in the rpy above: level the images (K R K^-1) and the grid before the model
     camera_height: 0.0               # metres above the ground; 0 = the model metadata's camera_height_m
     class_costs: [0, 50, 100, 60, 100, 100, 100, 100]  # 0..100 per class: road sidewalk building terrain person two_wheeler car truck
     confidence_threshold: 0.0        # cells below this confidence are published as unknown (-1)

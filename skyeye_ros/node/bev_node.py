@@ -20,11 +20,11 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from rclpy.qos_overriding_options import QoSOverridingOptions
 
 from skyeye_core.errors import InputError
-from skyeye_core.geometry import make_K
+from skyeye_core.geometry import level_image, levelling_angles_deg, make_K
 
 from .diagnostics import NodeStats, diagnostic_array
 from .fusion_output import NodeFusion
-from .grid_publish import GridEncoder
+from .grid_publish import GridEncoder, levelling_from_params
 from .inputs import Frame, frame_from_compressed, frame_from_image, intrinsics_from_camera_info
 from .order import SequenceGaps, StampOrder
 from .params import PARAM_SPECS, NodeParams, declare_parameters, params_from_values, validate_parameter
@@ -102,6 +102,7 @@ class SkyEyeBevNode(LifecycleNode):
         self._last_stamp = None
         self._warned: set = set()
         self._fusion: NodeFusion | None = None
+        self._R_level = None  # levelling rotation of a pitched or rolled camera (level_camera), set on configure
 
     # ---- parameters ----------------------------------------------------------------
     @property
@@ -141,6 +142,7 @@ class SkyEyeBevNode(LifecycleNode):
             self.get_logger().error(f"cannot configure: unexpected {type(exc).__name__}: {exc}")
             return _FAILURE
         self.params, self.model, self._encoder, self._fusion = params, model, encoder, fusion
+        self._R_level = levelling_from_params(params)
         qos_opts = QoSOverridingOptions.with_default_policies
         self._pubs["semantic"] = self.create_lifecycle_publisher(
             OccupancyGrid, SEMANTIC_TOPIC, GRID_QOS, qos_overriding_options=qos_opts())
@@ -161,6 +163,8 @@ class SkyEyeBevNode(LifecycleNode):
             f"BEV {md.grid.bev_shape_zx[0]}x{md.grid.bev_shape_zx[1]} cells of {md.grid.bev_cell_m:.4f} m, "
             f"{len(md.class_names)} classes, provider {model.provider}; output frame "
             f"{params.grid_frame or '<image optical frame>'}"
+            + ("; images levelled by pitch {:+.2f} deg, roll {:+.2f} deg (camera_to_grid_frame_rpy)".format(
+                *levelling_angles_deg(self._R_level)) if self._R_level is not None else "")
             + (f"; fusing with {params.odom_topic} into a {fusion.map.window.n}x{fusion.map.window.n} map in "
                f"{params.odom_frame or 'the odometry frame'}" if fusion is not None else "")
         )
@@ -322,6 +326,7 @@ class SkyEyeBevNode(LifecycleNode):
                 self._warn_once(("aspect", w, h), f"image {w}x{h} has another aspect ratio than the model input "
                                                   f"{md.image_wh[0]}x{md.image_wh[1]}; it is stretched to fit")
             rgb, K = prepare_input(frame.rgb, intr.K, md.image_wh)
+            rgb = level_image(rgb, K, self._R_level)
             t_model, c_model = time.perf_counter(), time.thread_time()
             try:
                 result = self.model.run(rgb, K)

@@ -4,7 +4,8 @@
 fusion counters. The executor thread calls :meth:`on_odometry` for every ``nav_msgs/Odometry``; the worker calls
 :meth:`fuse` after the single-frame grids of a frame are out. A frame is fused with ``T_odom_grid =
 T_odom_base(stamp) @ T_base_cam`` where ``T_odom_base`` is interpolated at the image stamp and ``T_base_cam``
-comes from ``camera_to_grid_frame_xyz/rpy`` (the camera's pose in the odometry's child frame). Frames without a
+comes from ``camera_to_grid_frame_xyz/rpy`` (the camera's pose in the odometry's child frame), times the levelling
+rotation when the node levels a pitched camera's images (``T_base_grid``). Frames without a
 pose near their stamp are counted and not fused; NaN or a jump in the odometry resets the map and says so.
 """
 
@@ -22,7 +23,7 @@ from skyeye_core.geometry import make_T, rpy_to_R
 from skyeye_ros import convert
 from skyeye_ros.convert import stamp_to_ns
 
-from .grid_publish import GridEncoder
+from .grid_publish import GridEncoder, T_cam_grid_of, levelling_from_params
 from .odometry import OdomBuffer, odometry_to_T
 
 __all__ = ["NodeFusion", "SKIP_REASONS"]
@@ -50,6 +51,7 @@ class NodeFusion:
         self.map = LocalMap(md.grid, self.config, tuple(md.class_names))
         self.buffer = OdomBuffer(params.odom_max_gap_s, params.odom_max_jump_m)
         self.T_base_cam = make_T(rpy_to_R(*params.camera_to_grid_frame_rpy), params.camera_to_grid_frame_xyz)
+        self.T_base_grid = self.T_base_cam @ T_cam_grid_of(levelling_from_params(params))  # the model's grid frame
         self.ground_y_m = encoder.camera_height_m
         self._warn = log_warn
         self._lock = threading.Lock()
@@ -116,7 +118,7 @@ class NodeFusion:
         c0 = time.thread_time()
         try:
             classes = self.encoder.classes_with_unknown(classes_zx, confidence_zx)
-            self.map.update(classes, confidence_zx, look.T @ self.T_base_cam, self.ground_y_m)
+            self.map.update(classes, confidence_zx, look.T @ self.T_base_grid, self.ground_y_m)
             view = self.map.view()
             msgs = (self._grid_msg(self.encoder.semantic_ids(view.classes), view, stamp, frame_id),
                     self._grid_msg(self.encoder.costs(view.classes), view, stamp, frame_id))

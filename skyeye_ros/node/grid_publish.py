@@ -10,7 +10,8 @@
 Layout, origin and resolution come from ``skyeye_ros.convert.bev_to_occupancy_fields`` over the
 model metadata's GridSpec; the pose is ``T_frame_cam @ T_cam_occgrid``: with ``grid_frame`` ''
 the frame is the image's optical frame and ``T_frame_cam`` = I, else ``grid_frame`` with
-``T_frame_cam`` from ``camera_to_grid_frame_xyz/rpy``. Every stamp is the input image's.
+``T_frame_cam`` from ``camera_to_grid_frame_xyz/rpy``, times the levelling rotation when the node levels a pitched
+or rolled camera's images (``level_camera``). Every stamp is the input image's.
 """
 
 from __future__ import annotations
@@ -22,12 +23,12 @@ import numpy as np
 
 from skyeye_core.errors import InputError
 from skyeye_core.export.metadata import ModelMetadata
-from skyeye_core.geometry import make_T, rpy_to_R, tensor_to_picture
+from skyeye_core.geometry import R_cam_grid_of_mount, make_T, needs_levelling, rpy_to_R, tensor_to_picture
 from skyeye_ros import convert
 
 from .params import NodeParams
 
-__all__ = ["GridEncoder", "BevMessages", "T_frame_cam_from_params"]
+__all__ = ["GridEncoder", "BevMessages", "T_frame_cam_from_params", "levelling_from_params", "T_cam_grid_of"]
 
 
 
@@ -36,6 +37,23 @@ def T_frame_cam_from_params(params: NodeParams) -> np.ndarray:
     if not params.grid_frame:
         return np.eye(4)
     return make_T(rpy_to_R(*params.camera_to_grid_frame_rpy), params.camera_to_grid_frame_xyz)
+
+
+def levelling_from_params(params: NodeParams) -> np.ndarray | None:
+    """Camera-from-levelled-grid rotation (3, 3) the node levels its images with, or None.
+
+    Levelling applies when ``level_camera`` is true, the camera mounting is in use (``grid_frame`` set or
+    ``fuse`` true) and ``camera_to_grid_frame_rpy`` has pitch or roll (:mod:`skyeye_core.geometry.levelling`).
+    """
+    if not params.level_camera or not (params.grid_frame or params.fuse):
+        return None
+    R = R_cam_grid_of_mount(make_T(rpy_to_R(*params.camera_to_grid_frame_rpy), params.camera_to_grid_frame_xyz))
+    return R if needs_levelling(R) else None
+
+
+def T_cam_grid_of(R_cam_grid: np.ndarray | None) -> np.ndarray:
+    """Pose (4, 4) of the model's grid frame in the optical frame: the levelling rotation, identity without."""
+    return np.eye(4) if R_cam_grid is None else make_T(R_cam_grid, np.zeros(3))
 
 
 @dataclass
@@ -72,7 +90,8 @@ class GridEncoder:
         self.threshold = float(params.confidence_threshold)
         self.grid_frame = params.grid_frame
         self.camera_height_m = params.camera_height if params.camera_height > 0 else float(metadata.camera_height_m)
-        self.T_frame_cam = T_frame_cam_from_params(params)
+        # the pose of the grid's camera-axes frame in the output frame (levelled when the node levels its images)
+        self.T_frame_cam = T_frame_cam_from_params(params) @ T_cam_grid_of(levelling_from_params(params))
         self.publish_color = bool(params.publish_color)
         # Lookup tables over every uint8 class id (cv2.LUT: ~15x faster than numpy fancy indexing
         # on a lite grid). Grid LUTs hold int8 bit patterns in uint8 (-1 -> 255); unknown and

@@ -59,6 +59,9 @@ PARAM_SPECS: tuple[ParamSpec, ...] = (
               "metres (x, y, z); used when grid_frame is set.", length=3),
     ParamSpec("camera_to_grid_frame_rpy", [-_HALF_PI, 0.0, -_HALF_PI], "Orientation of the camera optical frame in "
               "grid_frame, radians (roll, pitch, yaw; the default is a level camera looking along +x).", length=3),
+    ParamSpec("level_camera", True, "When camera_to_grid_frame_rpy has pitch or roll (and grid_frame is set or fuse "
+              "is true): level each image to a virtual level camera (homography K R K^-1) before the model, and lay "
+              "the grid on the ground in that levelled frame; false feeds the images as they come."),
     ParamSpec("camera_height", 0.0, "Camera height above the ground, metres (places the grid); 0 = the model "
               "metadata's camera_height_m.", min_value=0.0, max_value=100.0),
     ParamSpec("class_costs", [0, 50, 100, 60, 100, 100, 100, 100], "Cost 0..100 per BEV class id for "
@@ -108,6 +111,7 @@ class NodeParams:
     grid_frame: str
     camera_to_grid_frame_xyz: tuple[float, float, float]
     camera_to_grid_frame_rpy: tuple[float, float, float]
+    level_camera: bool
     camera_height: float
     class_costs: tuple[int, ...]
     confidence_threshold: float

@@ -3,7 +3,7 @@
 :class:`FusionSink` is a replay sink (:mod:`.sinks`). For every frame with an odometry pose and a camera mounting
 it fuses the published classes (and the model confidence offline; 1 through the node, which does not publish
 it) into a :class:`skyeye_core.fusion.LocalMap` placed with ``T_odom_grid = T_odom_base(stamp) @ T_base_cam``
-(the camera axes, as the live node places it), writes ``/bev/fused_map`` and ``/bev/fused_costmap`` (the node's
+(times the levelling rotation when the images of a pitched camera were levelled, as the live node places it), writes ``/bev/fused_map`` and ``/bev/fused_costmap`` (the node's
 encodings, frame = the odometry frame) into the output bag, and scores the fused map with
 :class:`skyeye_core.fusion.FusionScorer` against the BEV GT accumulated into the same odom window (the GT in
 its levelled grid frame). ``finish`` gives the ``fused`` section of metrics.json.
@@ -57,7 +57,7 @@ class FusionSink(Sink):
 
     def add(self, out: FrameOutput) -> None:
         self._messages = []
-        T_cam = out.T_odom_cam
+        T_cam, T_grid = out.T_odom_cam, out.T_odom_grid  # T_grid: the prediction's (levelled or camera-axes) grid
         if T_cam is None or not np.all(np.isfinite(T_cam)):
             self.skipped += 1
             return
@@ -65,9 +65,9 @@ class FusionSink(Sink):
         c0 = time.process_time()
         gt = out.frame.bev_gt
         if gt is not None:
-            self.scorer.add(out.classes, conf, gt, T_cam, self.ground_y_m, levelled_T_odom_cam(T_cam))
+            self.scorer.add(out.classes, conf, gt, T_grid, self.ground_y_m, levelled_T_odom_cam(T_cam))
         else:
-            self.scorer.fused.update(out.classes, conf, T_cam, self.ground_y_m)
+            self.scorer.fused.update(out.classes, conf, T_grid, self.ground_y_m)
         self._cpu_ms.append((time.process_time() - c0) * 1e3)
         self.frames += 1
         view = self.scorer.fused.view()

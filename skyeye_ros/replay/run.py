@@ -16,6 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from skyeye_core.errors import InputError
+from skyeye_core.geometry import R_cam_grid_of_mount, level_image, levelling_angles_deg, needs_levelling
 
 from ..bag import BagReader, BagWriter, load_topic_map
 from ..node.preprocess import aspect_mismatch, prepare_input
@@ -116,6 +117,7 @@ def replay(bag, model, out, through_node: bool = False, every: int = 10, compare
     os.umask(umask)
     os.chmod(tmp, 0o777 & ~umask)  # mkdtemp makes it 0700
     skipped: list[str] = []
+    level, levelled_said = params.level_camera, False  # offline: the /tf_static mounting levels the images
     try:
         with BagReader(bag) as reader:
             inp = scan_inputs(reader, tm, rectified=params.rectified)
@@ -145,10 +147,19 @@ def replay(bag, model, out, through_node: bool = False, every: int = 10, compare
                 copy = lambda topic, _mt, log_ns, raw: bw.write_raw(topic, raw, log_ns)
                 for frame in iter_frames(reader, inp, md.grid, decode=True, copy=copy, on_skip=skipped.append,
                                          max_frames=max_frames):
-                    o = _frame_output(frame, net, other, encoder, live)
+                    T_base_cam = inp.T_base_cam(frame.frame_id or tm.camera_frame)
+                    R_level = R_cam_grid_of_mount(T_base_cam) if level and T_base_cam is not None else None
+                    R_level = R_level if needs_levelling(R_level) else None
+                    if R_level is not None and not levelled_said:
+                        levelled_said = True
+                        log("replay: camera mounted {:+.2f} deg pitch (down), {:+.2f} deg roll (/tf_static): images "
+                            "levelled before the model".format(*levelling_angles_deg(R_level))
+                            + (" (the node levels by its camera_to_grid_frame_rpy parameters)" if live else ""))
+                    o = _frame_output(frame, net, other, encoder, live, None if live else R_level)
                     if o is None:
                         continue
-                    o.T_base_cam = inp.T_base_cam(frame.frame_id or tm.camera_frame)
+                    o.T_base_cam = T_base_cam
+                    o.R_cam_grid = R_level
                     for topic, _mt, raw in o.messages:
                         bw.write_raw(topic, raw, frame.log_ns)
                     for s in all_sinks:
@@ -198,12 +209,13 @@ def json_of(md) -> dict:
     return json.loads(md.to_json())
 
 
-def _frame_output(frame, net, other, encoder: BagGridEncoder, live) -> FrameOutput | None:
-    """The model's (or the node's) output for one frame; None when the node dropped it."""
+def _frame_output(frame, net, other, encoder: BagGridEncoder, live, R_level=None) -> FrameOutput | None:
+    """The model's (or the node's) output for one frame; None when the node dropped it. ``R_level``: the
+    camera-from-levelled-grid rotation the offline models' images are levelled with (None: as recorded)."""
     other_classes = None
     if other is not None:
         rgb_o, K_o = prepare_input(frame.rgb, frame.K, other.metadata.image_wh)
-        r_o = other.run(rgb_o, K_o)
+        r_o = other.run(level_image(rgb_o, K_o, R_level), K_o)
         other_classes = encoder.classes(r_o.classes, r_o.confidence)
     if live is not None:
         got = live.outputs.get(frame.stamp_ns)
@@ -217,7 +229,7 @@ def _frame_output(frame, net, other, encoder: BagGridEncoder, live) -> FrameOutp
                            other_classes)
     t0 = time.perf_counter()
     rgb, K = prepare_input(frame.rgb, frame.K, net.metadata.image_wh)
-    res = net.run(rgb, K)
+    res = net.run(level_image(rgb, K, R_level), K)
     latency_ms = (time.perf_counter() - t0) * 1e3
     classes = encoder.classes(res.classes, res.confidence)
     msgs = encoder.messages(classes, frame.stamp_ns, frame.frame_id)

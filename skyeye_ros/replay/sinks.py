@@ -35,6 +35,7 @@ class FrameOutput:
             grid received).
         other_classes: (Z, X) uint8 of the ``--compare`` model on the same frame, or None.
         T_base_cam: (4, 4) camera mounting from /tf_static, or None.
+        R_cam_grid: (3, 3) the levelling rotation the model's image was levelled with (None: as recorded).
     """
 
     frame: BagFrame
@@ -44,6 +45,7 @@ class FrameOutput:
     latency_ms: float | None
     other_classes: np.ndarray | None = None
     T_base_cam: np.ndarray | None = None
+    R_cam_grid: np.ndarray | None = None
 
     @property
     def stamp_ns(self) -> int:
@@ -55,6 +57,16 @@ class FrameOutput:
         if self.frame.T_odom_base is None or self.T_base_cam is None:
             return None
         return self.frame.T_odom_base @ self.T_base_cam
+
+    @property
+    def T_odom_grid(self) -> np.ndarray | None:
+        """Pose of the model's grid frame in odom: the camera pose, times the levelling rotation when levelled."""
+        T = self.T_odom_cam
+        if T is None or self.R_cam_grid is None:
+            return T
+        L = np.eye(4)
+        L[:3, :3] = self.R_cam_grid
+        return T @ L
 
 
 class Sink:

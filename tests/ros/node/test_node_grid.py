@@ -55,6 +55,32 @@ def test_camera_height_parameter_overrides_the_metadata_and_grid_frame_names_the
     assert msgs.semantic.info.origin.position.z == pytest.approx(-2.0)  # ground 2 m below the camera at base z=0
 
 
+@pytest.mark.parametrize("level", [True, False])
+def test_a_pitched_camera_grid_lies_on_the_ground_of_base_link_when_levelled(level):
+    """Camera 1.2 m up, 0.5 m ahead, pitched 3 degrees down: levelled, the grid's four corners lie on base z = 0 at
+    the levelled distances (near edge 0.5 + z_min ahead); unlevelled, it tilts with the camera."""
+    from skyeye_core.geometry import R_to_rpy
+    from skyeye_core.sim.drive import make_T_base_cam
+    from skyeye_ros.convert import occupancy_to_bev
+
+    T = make_T_base_cam(3.0, height_m=1.2, forward_m=0.5)
+    enc = GridEncoder(META, params(grid_frame="base_link", camera_to_grid_frame_xyz=[0.5, 0.0, 1.2],
+                                   camera_to_grid_frame_rpy=[float(a) for a in R_to_rpy(T[:3, :3])],
+                                   level_camera=level, publish_color=False))
+    Z, X = TEST_GRID.bev_shape_zx
+    msgs = enc.encode(np.zeros((Z, X), np.uint8), np.ones((Z, X), np.float32), Time(), "cam_optical")
+    _, info = occupancy_to_bev(msgs.semantic)
+    T_occ = info["T_frame_occgrid"]
+    w_m, h_m = info["width"] * info["resolution"], info["height"] * info["resolution"]
+    corners = np.array([[0, 0, 0, 1], [w_m, 0, 0, 1], [0, h_m, 0, 1], [w_m, h_m, 0, 1]], float) @ T_occ.T
+    x_right = TEST_GRID.x_min_m + TEST_GRID.num_x * TEST_GRID.voxel_m
+    if level:
+        np.testing.assert_allclose(corners[:, 2], 0.0, atol=1e-9)  # flat on the ground
+        np.testing.assert_allclose(corners[0, :2], [0.5 + TEST_GRID.z_min_m, -x_right], atol=1e-9)
+    else:  # the grid tilts with the camera: its far edge lies w_m * sin(3 deg) lower than its near edge
+        assert corners[1, 2] - corners[0, 2] == pytest.approx(-w_m * np.sin(np.radians(3.0)), abs=1e-6)
+
+
 def test_class_costs_must_match_the_model_classes():
     with pytest.raises(InputError, match="class_costs"):
         GridEncoder(META, params(class_costs=[0, 100, 50]))
@@ -79,3 +105,18 @@ def test_fast_lookups_equal_the_reference_colorize_and_tables():
     assert np.array_equal(enc.semantic_ids(classes), want)
     costs = np.array(params().class_costs + (-1,) * 248, np.int8)[classes]
     assert np.array_equal(enc.costs(classes), costs)
+
+
+def test_levelling_applies_only_with_a_pitched_mount_in_use_and_level_camera_on():
+    from skyeye_core.geometry import R_cam_grid_of_mount, R_to_rpy
+    from skyeye_core.sim.drive import make_T_base_cam
+    from skyeye_ros.node.grid_publish import levelling_from_params
+
+    T = make_T_base_cam(3.0, height_m=1.2, forward_m=0.5)
+    rpy = [float(a) for a in R_to_rpy(T[:3, :3])]
+    assert levelling_from_params(params(grid_frame="base_link")) is None  # the default rpy is a level camera
+    assert levelling_from_params(params(camera_to_grid_frame_rpy=rpy)) is None  # mounting not in use
+    assert levelling_from_params(params(grid_frame="base_link", camera_to_grid_frame_rpy=rpy, level_camera=False)) is None
+    for over in ({"grid_frame": "base_link"}, {"fuse": True}):
+        R = levelling_from_params(params(camera_to_grid_frame_rpy=rpy, **over))
+        np.testing.assert_allclose(R, R_cam_grid_of_mount(T), atol=1e-12)
