@@ -14,8 +14,6 @@
    ``OMP/OPENBLAS/MKL_NUM_THREADS=1``, ``cv2.setNumThreads(1)``): CPU time of ``LocalMap.update`` per frame
    (resampling + evidence update), of ``LocalMap.view`` (the published arrays) and of both (``frame_cpu_ms``, the
    number the 5 ms target is about), p50 / p95 / mean, at the lite grid and the default 80 m map.
-   ``--reference`` also times the pre-issue-19 implementation (kept in tests/core/fusion) on the same frames in
-   the same run (ratio on the same core and load) and counts how often the two maps' classes differ.
    ``--extract synthetic`` (used when the extract does not exist) drives a synthetic town on the lite grid (a road
    along a sine with sidewalks, buildings, terrain and parked cars; 90 degree field of view, 1 m per frame) through
    the same noisy-GT double; ``--speed-only`` skips the quality part.
@@ -23,9 +21,10 @@
    and after its first 20 frames (the map's pages are touched by then).
 
 Run under the heavy-job lock: ``flock /tmp/skyeye_heavy.lock timeout 900 .venv/bin/python benchmarks/bench_fusion.py``
--> benchmarks/results/fusion.json (summary in benchmarks/results/fusion.md). Speed only, against the reference:
-``flock /tmp/skyeye_heavy.lock timeout 600 .venv/bin/python benchmarks/bench_fusion.py --speed-only --reference
---frames 200 --out benchmarks/results/fusion_speed.json``.
+-> benchmarks/results/fusion.json (summary in benchmarks/results/fusion.md). Speed only:
+``flock /tmp/skyeye_heavy.lock timeout 600 .venv/bin/python benchmarks/bench_fusion.py --speed-only
+--frames 200 --out benchmarks/results/fusion_speed.json``. (The pre-issue-19 reference copy and ``--reference``
+were removed in the third wave: after the rewrite was reverted they were the same code.)
 """
 
 from __future__ import annotations
@@ -145,30 +144,6 @@ def time_map(lm, frames, rss_box: dict):
     return upd, view, cells
 
 
-def compare_maps(new, ref, frames) -> dict:
-    """Known cells that differ, classes that differ and the largest confidence difference over the drive."""
-    known_diff = class_diff = known = 0
-    conf_diff = 0.0
-    scene_prev = None
-    for scene, pred, conf, T_pred, h in frames:
-        if scene != scene_prev:
-            new.reset()
-            ref.reset()
-            scene_prev = scene
-        new.update(pred, conf, T_pred, h)
-        ref.update(pred, conf, T_pred, h)
-        a, b = new.view(), ref.view()
-        known_diff += int(np.count_nonzero(a.observed != b.observed))
-        k = b.observed
-        known += int(k.sum())
-        class_diff += int(np.count_nonzero(a.classes[k] != b.classes[k]))
-        same = k & (a.classes == b.classes)
-        if same.any():
-            conf_diff = max(conf_diff, float(np.abs(a.confidence[same] - b.confidence[same]).max()))
-    return {"known_cells_differ": known_diff, "class_differs_fraction": class_diff / max(1, known),
-            "max_confidence_diff": conf_diff, "known_cell_frames": known}
-
-
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--extract", default="/work/data/ex/test", help="extract directory (held-out test split)")
@@ -177,7 +152,6 @@ def main(argv=None) -> int:
     ap.add_argument("--frames", type=int, default=None, help="at most this many frames per scene")
     ap.add_argument("--out", default=str(REPO / "benchmarks" / "results" / "fusion.json"))
     ap.add_argument("--cpu", type=int, default=0, help="pin the process to this CPU (one core)")
-    ap.add_argument("--reference", action="store_true", help="also time the pre-issue-19 map (tests/core/fusion)")
     ap.add_argument("--speed-only", action="store_true", help="skip the quality scores")
     args = ap.parse_args(argv)
 
@@ -231,19 +205,6 @@ def main(argv=None) -> int:
     upd, view, cells = time_map(lm, frames, rss_box)
     rss1 = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
     rss_warm = rss_box.get("warm")
-    reference = None
-    if args.reference:
-        sys.path.insert(0, str(REPO / "tests" / "core" / "fusion"))
-        from fusion_ref_local_map import RefLocalMap
-
-        ref = RefLocalMap(grid, cfg)
-        r_upd, r_view, _ = time_map(ref, frames, {})
-        differ = compare_maps(LocalMap(grid, cfg), RefLocalMap(grid, cfg), frames)
-        tot, r_tot = np.add(upd, view), np.add(r_upd, r_view)
-        reference = {"update_cpu_ms": pct(r_upd), "view_cpu_ms": pct(r_view), "frame_cpu_ms": pct(r_tot),
-                     "speedup_p50": round(float(np.percentile(r_tot, 50) / np.percentile(tot, 50)), 3),
-                     **differ}
-
     doc = {
         "date": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
         "machine": "2-core CPU dev box", "python": platform.python_version(),
@@ -258,7 +219,6 @@ def main(argv=None) -> int:
         "quality": quality,
         "speed_one_core": {"update_cpu_ms": pct(upd), "view_cpu_ms": pct(view),
                            "frame_cpu_ms": pct(np.add(upd, view)), "cells_per_frame": pct(cells), "frames": len(upd)},
-        "reference_pre_issue19": reference,
         "memory": {"map_bytes_start": nbytes0, "map_bytes_end": lm.nbytes,
                    "rss_growth_kb_over_timed_run": int(rss1 - rss0),
                    "rss_growth_kb_after_frame_20": int(rss1 - rss_warm) if rss_warm is not None else None},
@@ -279,11 +239,6 @@ def main(argv=None) -> int:
           f"{lm.nbytes / 1e6:.1f} MB; load {doc['load_avg_start']} -> {doc['load_avg_end']}; wrote {out}")
     sp = doc["speed_one_core"]["frame_cpu_ms"]
     print(f"frame (update + view) p50 {sp['p50']} ms, p95 {sp['p95']} ms on CPU {doc['cpu_affinity']}")
-    if reference is not None:
-        print(f"reference (pre-issue-19) frame p50 {reference['frame_cpu_ms']['p50']} ms, p95 "
-              f"{reference['frame_cpu_ms']['p95']} ms: speedup {reference['speedup_p50']}x; classes differ on "
-              f"{reference['class_differs_fraction']:.2e} of known cells, max confidence diff "
-              f"{reference['max_confidence_diff']:.1e}")
     return 0
 
 
