@@ -49,7 +49,9 @@ def test_through_node_gives_one_output_per_frame_identical_to_offline(tiny_bag, 
 def test_repeated_playbacks_through_the_node_lose_no_frame(tiny_bag, known_lite_model):
     # Issue 20: the node used to lose one of the four frames in some playbacks (its depth-1 DDS histories, see
     # skyeye_ros/replay/live.py). Ten fresh nodes, ten playbacks at a rate the constant model keeps up with: every
-    # frame must come back, and every counter of the node must say so.
+    # frame must come back, and every counter of the node must say so. Rate 0.25 (400 ms between frames): at 0.5
+    # a box at load 4 (a training run on both cores) saw 'busy' drops in 7 of 10 playbacks (the node's frame took
+    # over 200 ms there); this test is about transport losses, not throughput.
     from skyeye_core.geometry import LITE_GRID
     from skyeye_ros.bag import load_topic_map
     from skyeye_ros.replay.grids import default_params_file
@@ -60,7 +62,7 @@ def test_repeated_playbacks_through_the_node_lose_no_frame(tiny_bag, known_lite_
         with BagReader(tiny_bag) as rd:
             inp = scan_inputs(rd, load_topic_map(None), rectified=False)
             res = live.play_through_node(rd, inp, LITE_GRID, known_lite_model, default_params_file(), num_threads=1,
-                                         timeout_s=60, rate=0.5, **QUIET)
+                                         timeout_s=60, rate=0.25, **QUIET)
         runs.append((res.published, res.dropped, res.dropped_by_reason, res.unaccounted, res.node))
     bad = [r for r in runs if r[0] != 4 or r[1] != 0 or r[3] != 0 or r[4].get("frames_published") != 4]
     assert not bad, f"{len(bad)} of {len(runs)} playbacks lost frames (published, dropped, reasons, unaccounted, node): {bad}"
