@@ -71,3 +71,28 @@ def test_level_image_repeats_the_edge_outside_the_real_view():
     out = level_image(img, K, R)
     assert out.dtype == np.uint8 and out.shape == img.shape
     assert (out[0] == 200).all()  # repeated edge, not black
+
+
+def _rolled_pitched_mount(roll_deg: float, pitch_deg: float) -> np.ndarray:
+    """Optical frame in base_link, rolled about the viewing axis then pitched down (base y axis)."""
+    from skyeye_core.geometry import R_BASE_CAM_OPTICAL, make_T, rpy_to_R
+
+    R_roll_optical = rpy_to_R(0.0, 0.0, np.radians(roll_deg))  # about optical z (the viewing axis)
+    R = rpy_to_R(0.0, np.radians(pitch_deg), 0.0) @ R_BASE_CAM_OPTICAL @ R_roll_optical
+    return make_T(R, [1.2, 0.0, 1.55])
+
+
+def test_rolled_and_pitched_mount_levels_back_to_the_level_cameras_pixels():
+    T = _rolled_pitched_mount(4.0, 2.0)
+    R = R_cam_grid_of_mount(T)
+    pitch, roll = levelling_angles_deg(R)
+    assert pitch == pytest.approx(2.0, abs=1e-6) and abs(roll) == pytest.approx(4.0, abs=0.2)
+    # every pixel of the real image maps to the level camera's pixel of the same ray, through the homography
+    for r in ([30.0, 20.0], [300.0, 80.0], [175.5, 47.5]):
+        ray_grid = R.T @ np.linalg.inv(K) @ np.array([r[0], r[1], 1.0])
+        q, _ = project(K, ray_grid[None])
+        h = levelling_homography(K, R) @ np.array([q[0, 0], q[0, 1], 1.0])
+        np.testing.assert_allclose(h[:2] / h[2], r, atol=1e-9)
+    # the levelled frame keeps gravity as its y axis: a ground point straight below the camera is at grid (0, h, 0)
+    p_grid = R.T @ (np.linalg.inv(T[:3, :3]) @ np.array([0.0, 0.0, -1.55]))
+    np.testing.assert_allclose(p_grid, [0.0, 1.55, 0.0], atol=1e-12)
