@@ -21,8 +21,8 @@ from .frames import (
     levelled_T_odom_cam,
     relative_T_cami_cam0,
 )
-from .levelling import R_cam_grid_of_mount, level_image, levelling_angles_deg, levelling_homography, needs_levelling
 from .grid import LITE_GRID, NAMED_GRIDS, PAPER_GRID, GridSpec, bev_fov_mask
+from .levelling import R_cam_grid_of_mount, level_image, levelling_angles_deg, levelling_homography, needs_levelling
 from .se3 import (
     R_to_quat,
     R_to_rpy,
