@@ -20,7 +20,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from ..errors import InputError
-from ..geometry import GridSpec, R_cam_grid_of_mount, level_image, levelling_angles_deg, needs_levelling
+from ..geometry import GridSpec, level_image, levelling_angles_deg, levelling_rotation
 from ..labels import REDUCTION_RULE, gt_reduction
 from .bev_metrics import BevMetrics, table1_markdown
 from .ipm import ipm_bev
@@ -95,9 +95,9 @@ def evaluate(model: Any, extract_dirs: str | Path | Extract | Iterable[str | Pat
     for (ex, _), red in zip(plans, reducers):
         if red.applied:
             print(red.notice(f"{command}: {ex.root}"), file=sys.stderr)
-    levelling = [R_cam_grid_of_mount(ex.T_base_cam) if level and pred is not None else None for ex, _ in plans]
+    levelling = [levelling_rotation(ex.T_base_cam) if level and pred is not None else None for ex, _ in plans]
     for (ex, _), R in zip(plans, levelling):
-        if needs_levelling(R):
+        if R is not None:
             pitch, roll = levelling_angles_deg(R)
             print(f"{command}: {ex.root}: camera mounted {pitch:+.2f} deg pitch (down), {roll:+.2f} deg roll "
                   "(manifest T_base_cam): images levelled before the model (--no-level feeds them as recorded)",
@@ -134,7 +134,7 @@ def evaluate(model: Any, extract_dirs: str | Path | Extract | Iterable[str | Pat
             total_ipm.merge(m_ipm)
             per_extract.append({
                 "dir": str(ex.root), "frames": len(frames), "image_wh": list(ex.image_wh), "gt_reduction": red.factor,
-                "levelled_pitch_roll_deg": list(levelling_angles_deg(R_level)) if needs_levelling(R_level) else None,
+                "levelled_pitch_roll_deg": list(levelling_angles_deg(R_level)) if R_level is not None else None,
                 "metrics": m.result() if pred is not None else None,
                 "baselines": {"ipm": m_ipm.result()} if baseline else {},
             })

@@ -22,7 +22,15 @@ from .frames import (
     relative_T_cami_cam0,
 )
 from .grid import LITE_GRID, NAMED_GRIDS, PAPER_GRID, GridSpec, bev_fov_mask
-from .levelling import R_cam_grid_of_mount, level_image, levelling_angles_deg, levelling_homography, needs_levelling
+from .levelling import (
+    R_cam_grid_of_mount,
+    T_cam_grid_of,
+    level_image,
+    levelling_angles_deg,
+    levelling_homography,
+    levelling_rotation,
+    needs_levelling,
+)
 from .se3 import (
     R_to_quat,
     R_to_rpy,
@@ -42,7 +50,8 @@ __all__ = [
     "check_K", "make_K", "project", "resize_intrinsics", "scale_intrinsics", "unproject", "unproject_depth_map",
     "R_BASE_CAM_OPTICAL", "T_cam_from_base_pose", "relative_T_cami_cam0", "T_cam0_cami", "levelled_T_odom_cam",
     "levelled_T_grid_cam",
-    "R_cam_grid_of_mount", "level_image", "levelling_angles_deg", "levelling_homography", "needs_levelling",
+    "R_cam_grid_of_mount", "T_cam_grid_of", "level_image", "levelling_angles_deg", "levelling_homography",
+    "levelling_rotation", "needs_levelling",
     "LITE_GRID", "PAPER_GRID", "NAMED_GRIDS", "GridSpec", "bev_fov_mask",
     "R_to_quat", "R_to_rpy", "interpolate_T", "inv_T", "is_rigid", "make_T", "quat_to_R", "rpy_to_R", "slerp",
     "transform_points",

@@ -25,8 +25,10 @@ from __future__ import annotations
 import numpy as np
 
 from .frames import levelled_T_grid_cam
+from .se3 import make_T
 
-__all__ = ["R_cam_grid_of_mount", "levelling_angles_deg", "needs_levelling", "levelling_homography", "level_image"]
+__all__ = ["R_cam_grid_of_mount", "levelling_rotation", "T_cam_grid_of", "levelling_angles_deg", "needs_levelling",
+           "levelling_homography", "level_image"]
 
 #: A mounting rotated less than this from level (pitch and roll, radians) is used as is.
 LEVEL_TOL_RAD = 1e-4
@@ -39,6 +41,20 @@ def R_cam_grid_of_mount(T_base_cam: np.ndarray) -> np.ndarray:
     """
     T_grid_cam = levelled_T_grid_cam(np.asarray(T_base_cam, dtype=np.float64))
     return T_grid_cam[:3, :3].T.copy()
+
+
+def levelling_rotation(T_base_cam: np.ndarray | None) -> np.ndarray | None:
+    """The rotation (3, 3) to level a camera mounted with ``T_base_cam`` by, or None when there is no mounting or
+    it is level within :data:`LEVEL_TOL_RAD` (the one rule evaluate, replay and the node apply)."""
+    if T_base_cam is None:
+        return None
+    R = R_cam_grid_of_mount(T_base_cam)
+    return R if needs_levelling(R) else None
+
+
+def T_cam_grid_of(R_cam_grid: np.ndarray | None) -> np.ndarray:
+    """Pose (4, 4) of the model's grid frame in the optical frame: the levelling rotation, identity without."""
+    return np.eye(4) if R_cam_grid is None else make_T(R_cam_grid, np.zeros(3))
 
 
 def levelling_angles_deg(R_cam_grid: np.ndarray) -> tuple[float, float]:

@@ -19,11 +19,11 @@ from collections.abc import Callable
 import numpy as np
 
 from skyeye_core.fusion import LocalMap, load_fusion_config
-from skyeye_core.geometry import make_T, rpy_to_R
+from skyeye_core.geometry import T_cam_grid_of
 from skyeye_ros import convert
 from skyeye_ros.convert import stamp_to_ns
 
-from .grid_publish import GridEncoder, T_cam_grid_of, levelling_from_params
+from .grid_publish import GridEncoder, T_base_cam_from_params, levelling_from_params
 from .odometry import OdomBuffer, odometry_to_T
 
 __all__ = ["NodeFusion", "SKIP_REASONS"]
@@ -50,7 +50,7 @@ class NodeFusion:
         md = encoder.metadata
         self.map = LocalMap(md.grid, self.config, tuple(md.class_names))
         self.buffer = OdomBuffer(params.odom_max_gap_s, params.odom_max_jump_m)
-        self.T_base_cam = make_T(rpy_to_R(*params.camera_to_grid_frame_rpy), params.camera_to_grid_frame_xyz)
+        self.T_base_cam = T_base_cam_from_params(params)
         self.T_base_grid = self.T_base_cam @ T_cam_grid_of(levelling_from_params(params))  # the model's grid frame
         self.ground_y_m = encoder.camera_height_m
         self._warn = log_warn

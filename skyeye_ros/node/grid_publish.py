@@ -23,12 +23,12 @@ import numpy as np
 
 from skyeye_core.errors import InputError
 from skyeye_core.export.metadata import ModelMetadata
-from skyeye_core.geometry import R_cam_grid_of_mount, make_T, needs_levelling, rpy_to_R, tensor_to_picture
+from skyeye_core.geometry import T_cam_grid_of, levelling_rotation, make_T, rpy_to_R, tensor_to_picture
 from skyeye_ros import convert
 
 from .params import NodeParams
 
-__all__ = ["GridEncoder", "BevMessages", "T_frame_cam_from_params", "levelling_from_params", "T_cam_grid_of"]
+__all__ = ["GridEncoder", "BevMessages", "T_frame_cam_from_params", "T_base_cam_from_params", "levelling_from_params"]
 
 
 
@@ -36,6 +36,11 @@ def T_frame_cam_from_params(params: NodeParams) -> np.ndarray:
     """Pose (4, 4) of the camera optical frame in the output frame (identity when grid_frame is '')."""
     if not params.grid_frame:
         return np.eye(4)
+    return T_base_cam_from_params(params)
+
+
+def T_base_cam_from_params(params: NodeParams) -> np.ndarray:
+    """The camera mounting (4, 4): the optical frame's pose from ``camera_to_grid_frame_xyz/rpy``."""
     return make_T(rpy_to_R(*params.camera_to_grid_frame_rpy), params.camera_to_grid_frame_xyz)
 
 
@@ -47,13 +52,7 @@ def levelling_from_params(params: NodeParams) -> np.ndarray | None:
     """
     if not params.level_camera or not (params.grid_frame or params.fuse):
         return None
-    R = R_cam_grid_of_mount(make_T(rpy_to_R(*params.camera_to_grid_frame_rpy), params.camera_to_grid_frame_xyz))
-    return R if needs_levelling(R) else None
-
-
-def T_cam_grid_of(R_cam_grid: np.ndarray | None) -> np.ndarray:
-    """Pose (4, 4) of the model's grid frame in the optical frame: the levelling rotation, identity without."""
-    return np.eye(4) if R_cam_grid is None else make_T(R_cam_grid, np.zeros(3))
+    return levelling_rotation(T_base_cam_from_params(params))
 
 
 @dataclass

@@ -16,9 +16,10 @@ from pathlib import Path
 import numpy as np
 
 from skyeye_core.errors import InputError
-from skyeye_core.geometry import R_cam_grid_of_mount, level_image, levelling_angles_deg, needs_levelling
+from skyeye_core.geometry import level_image, levelling_angles_deg, levelling_rotation
 
 from ..bag import BagReader, BagWriter, load_topic_map
+from ..node.grid_publish import levelling_from_params
 from ..node.preprocess import aspect_mismatch, prepare_input
 from . import report
 from .grids import (
@@ -117,7 +118,9 @@ def replay(bag, model, out, through_node: bool = False, every: int = 10, compare
     os.umask(umask)
     os.chmod(tmp, 0o777 & ~umask)  # mkdtemp makes it 0700
     skipped: list[str] = []
-    level, levelled_said = params.level_camera, False  # offline: the /tf_static mounting levels the images
+    levelled_said = False
+    # Through the node, its own parameters decide the levelling (the node's rule); offline, the /tf_static mounting.
+    R_node = levelling_from_params(params) if through_node else None
     try:
         with BagReader(bag) as reader:
             inp = scan_inputs(reader, tm, rectified=params.rectified)
@@ -148,14 +151,13 @@ def replay(bag, model, out, through_node: bool = False, every: int = 10, compare
                 for frame in iter_frames(reader, inp, md.grid, decode=True, copy=copy, on_skip=skipped.append,
                                          max_frames=max_frames):
                     T_base_cam = inp.T_base_cam(frame.frame_id or tm.camera_frame)
-                    R_level = R_cam_grid_of_mount(T_base_cam) if level and T_base_cam is not None else None
-                    R_level = R_level if needs_levelling(R_level) else None
+                    R_level = R_node if live else (levelling_rotation(T_base_cam) if params.level_camera else None)
                     if R_level is not None and not levelled_said:
                         levelled_said = True
-                        log("replay: camera mounted {:+.2f} deg pitch (down), {:+.2f} deg roll (/tf_static): images "
-                            "levelled before the model".format(*levelling_angles_deg(R_level))
-                            + (" (the node levels by its camera_to_grid_frame_rpy parameters)" if live else ""))
-                    o = _frame_output(frame, net, other, encoder, live, None if live else R_level)
+                        log("replay: camera mounted {:+.2f} deg pitch (down), {:+.2f} deg roll ({}): images levelled "
+                            "before the model".format(*levelling_angles_deg(R_level),
+                                                      "the node's camera_to_grid_frame_rpy" if live else "/tf_static"))
+                    o = _frame_output(frame, net, other, encoder, live, R_level)
                     if o is None:
                         continue
                     o.T_base_cam = T_base_cam

@@ -14,7 +14,7 @@ import numpy as np
 
 from skyeye_core.evaluate.bev_metrics import BevMetrics
 from skyeye_core.evaluate.ipm import ipm_bev
-from skyeye_core.geometry import GridSpec, resize_intrinsics
+from skyeye_core.geometry import GridSpec, T_cam_grid_of, resize_intrinsics
 
 from . import pictures as P
 from .inputs import BagFrame
@@ -62,11 +62,7 @@ class FrameOutput:
     def T_odom_grid(self) -> np.ndarray | None:
         """Pose of the model's grid frame in odom: the camera pose, times the levelling rotation when levelled."""
         T = self.T_odom_cam
-        if T is None or self.R_cam_grid is None:
-            return T
-        L = np.eye(4)
-        L[:3, :3] = self.R_cam_grid
-        return T @ L
+        return T if T is None or self.R_cam_grid is None else T @ T_cam_grid_of(self.R_cam_grid)
 
 
 class Sink:

@@ -96,3 +96,15 @@ def test_rolled_and_pitched_mount_levels_back_to_the_level_cameras_pixels():
     # the levelled frame keeps gravity as its y axis: a ground point straight below the camera is at grid (0, h, 0)
     p_grid = R.T @ (np.linalg.inv(T[:3, :3]) @ np.array([0.0, 0.0, -1.55]))
     np.testing.assert_allclose(p_grid, [0.0, 1.55, 0.0], atol=1e-12)
+
+
+def test_levelling_rotation_is_none_for_a_level_or_missing_mount():
+    from skyeye_core.geometry import T_cam_grid_of, levelling_rotation
+
+    assert levelling_rotation(None) is None and levelling_rotation(make_T_base_cam(0.0)) is None
+    R = levelling_rotation(make_T_base_cam(3.0))
+    np.testing.assert_allclose(R, R_cam_grid_of_mount(make_T_base_cam(3.0)), atol=0)
+    np.testing.assert_allclose(T_cam_grid_of(None), np.eye(4))
+    T = T_cam_grid_of(R)
+    np.testing.assert_allclose(T[:3, :3], R)
+    np.testing.assert_allclose(T[:3, 3], 0.0)
