@@ -15,7 +15,8 @@ from typing import Literal
 
 from ..config import ConfigError, config_from_dict, config_to_dict, read_profile_yaml
 
-__all__ = ["TrainConfig", "load_train_config", "train_config_to_dict", "PAPER_EPOCHS_BY_PERCENT", "TRAIN_PROFILES"]
+__all__ = ["TrainConfig", "load_train_config", "train_config_to_dict", "train_profile_of", "PAPER_EPOCHS_BY_PERCENT",
+           "TRAIN_PROFILES"]
 
 TRAIN_PROFILES: tuple[str, ...] = ("lite", "paper")
 
@@ -161,10 +162,20 @@ def train_config_to_dict(cfg: TrainConfig) -> dict:
     return config_to_dict(cfg)
 
 
+def train_profile_of(profile: str | Path, model_name: str) -> str:
+    """Which train defaults a model profile gets: a packaged profile its own, a model YAML file those of the packaged
+    profile it names (``name: lite`` in a copy of lite.yaml with one field changed keeps the lite recipe: AdamW,
+    batch 4, no OHEM), any other file the dataclass defaults (the paper's recipe)."""
+    if str(profile) in TRAIN_PROFILES:
+        return str(profile)
+    return model_name if model_name in TRAIN_PROFILES else str(profile)
+
+
 def load_train_config(profile: str, config: str | Path | None = None, overrides: dict | None = None) -> TrainConfig:
     """The packaged ``train_<profile>.yaml`` (or ``config``), then ``overrides`` (field -> value).
 
-    A profile without a packaged train file (a custom model YAML) starts from the dataclass defaults.
+    ``profile`` is a packaged profile name (``train_profile_of`` maps a model YAML file to one); any other value
+    (a custom model YAML naming no packaged profile) starts from the dataclass defaults.
     """
     if config is not None:
         where, data = read_profile_yaml(config, (), kind="train config")

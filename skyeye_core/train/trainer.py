@@ -28,7 +28,7 @@ from ..model.checkpoint import read_checkpoint, recover_last, save_checkpoint
 from ..model.config import load_profile, profile_from_dict, profile_to_dict
 from ..model.skyeye import SkyEyeNet
 from ..progress import progress as progress_bar
-from .config import TrainConfig, load_train_config, train_config_to_dict
+from .config import TrainConfig, load_train_config, train_config_to_dict, train_profile_of
 from .dataset import TrainSamples, collate
 from .logbook import Logbook
 from .runtime import (
@@ -137,7 +137,7 @@ def train(extract_dirs, *, stage: str, profile: str, out, init=None, labels: str
     percent = _check_args(stage, labels, percent)
     run = Path(out)
     model_cfg = load_profile(profile)
-    cfg = load_train_config(model_cfg.name if str(profile) == model_cfg.name else str(profile), config, overrides)
+    cfg = load_train_config(train_profile_of(profile, model_cfg.name), config, overrides)
     rt = setup_runtime(cfg.device)
     try:
         return _train(list(extract_dirs), stage, model_cfg, cfg, run, init, labels, percent, resume, progress, rt,

@@ -1,5 +1,7 @@
 """--percent subsets (per scene, seeded, stable), the LR schedule, run lengths and the step sampler."""
 
+from pathlib import Path
+
 import pytest
 
 from skyeye_core.errors import InputError
@@ -64,6 +66,24 @@ def test_train_config_checks_modes_and_keys(tmp_path):
     (tmp_path / "t.yaml").write_text("batch_sise: 3\n")
     with pytest.raises(ValueError, match="batch_sise"):
         load_train_config("lite", config=tmp_path / "t.yaml")
+
+
+def test_a_model_yaml_file_keeps_the_train_defaults_of_the_profile_it_names(tmp_path):
+    """A copy of lite.yaml with one field changed (e.g. backbone_weights: none) must train with the lite recipe
+    (AdamW, batch 4, no OHEM), not the dataclass defaults (the paper's SGD, batch 3, OHEM 0.25)."""
+    from skyeye_core.model.config import load_profile
+    from skyeye_core.train.config import train_profile_of
+
+    text = (Path(__file__).resolve().parents[3] / "skyeye_core" / "profiles" / "lite.yaml").read_text()
+    assert "backbone_weights: imagenet" in text
+    (tmp_path / "lite_scratch.yaml").write_text(text.replace("backbone_weights: imagenet", "backbone_weights: none"))
+    model_cfg = load_profile(str(tmp_path / "lite_scratch.yaml"))
+    assert train_profile_of(tmp_path / "lite_scratch.yaml", model_cfg.name) == "lite"
+    cfg = load_train_config(train_profile_of(tmp_path / "lite_scratch.yaml", model_cfg.name))
+    assert (cfg.optimizer, cfg.batch_size, cfg.ohem) == ("adamw", 4, 1.0)
+    assert train_profile_of("paper", "paper") == "paper"
+    assert train_profile_of(tmp_path / "mine.yaml", "mine") == str(tmp_path / "mine.yaml")
+    assert load_train_config("mine").optimizer == "sgd"  # no packaged train file: the dataclass defaults
 
 
 def test_optimizer_mode_picks_sgd_or_adamw_and_rejects_others():
