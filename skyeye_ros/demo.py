@@ -2,9 +2,9 @@
 
 :func:`demo` shows what is in the sample drive (``bags/sample_drive``; simulated into a temporary directory when
 the checkout has no sample bag): topics, frame count, class histograms of the FV labels and the BEV GT; then
-replays it through the shipped model ``models/skyeye_lite_int8.onnx`` (the int8 of ``skyeye_lite.onnx``) through the live ``skyeye_bev_node``
-(``--through-node``) into ``runs/demo/`` and prints the mIoU table and the path of ``index.html``. Without the
-shipped model it says so and how to make one.
+replays it through the shipped model ``models/skyeye_lite_int8.onnx`` (the int8 of ``skyeye_lite.onnx``) through
+the live ``skyeye_bev_node`` (``--through-node``) into ``runs/demo/`` and prints the mIoU table and the path of
+``index.html``. Without the shipped model it says so and how to make one.
 
 :func:`demo_train` is the whole pipeline from the bag at a small size (extract, depth, pseudolabels, both training
 stages, export, replay), each step a ``skyeye`` sub-command, with its time.
@@ -26,7 +26,7 @@ __all__ = ["demo", "demo_train", "class_histograms", "show_bag", "REPO_ROOT", "S
 REPO_ROOT = Path(__file__).resolve().parents[1]
 SAMPLE_BAG = REPO_ROOT / "bags" / "sample_drive"
 CONTACT_SHEET = REPO_ROOT / "bags" / "sample_drive_contact_sheet.png"
-SHIPPED_MODEL = REPO_ROOT / "models" / "skyeye_lite_int8.onnx"  # int8 of skyeye_lite.onnx: -0.28 pp, 0.83-0.86x at 2 threads
+SHIPPED_MODEL = REPO_ROOT / "models" / "skyeye_lite_int8.onnx"  # the int8 of skyeye_lite.onnx (models/README.md)
 DEMO_OUT = REPO_ROOT / "runs" / "demo"
 
 

@@ -166,9 +166,7 @@ def train_profile_of(profile: str | Path, model_name: str) -> str:
     """Which train defaults a model profile gets: a packaged profile its own, a model YAML file those of the packaged
     profile it names (``name: lite`` in a copy of lite.yaml with one field changed keeps the lite recipe: AdamW,
     batch 4, no OHEM), any other file the dataclass defaults (the paper's recipe)."""
-    if str(profile) in TRAIN_PROFILES:
-        return str(profile)
-    return model_name if model_name in TRAIN_PROFILES else str(profile)
+    return model_name if model_name in TRAIN_PROFILES else str(profile)  # a packaged profile's name is its own
 
 
 def load_train_config(profile: str, config: str | Path | None = None, overrides: dict | None = None) -> TrainConfig:

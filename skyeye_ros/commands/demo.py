@@ -7,7 +7,8 @@ HELP = "replay the sample drive through models/skyeye_lite_int8.onnx and the liv
 
 def add_arguments(parser) -> None:
     parser.add_argument("bag", nargs="?", default=None, help="a bag instead of bags/sample_drive")
-    parser.add_argument("--model", default=None, help="an .onnx instead of models/skyeye_lite_int8.onnx (e.g. the fp32 models/skyeye_lite.onnx)")
+    parser.add_argument("--model", default=None,
+                        help="an .onnx instead of models/skyeye_lite_int8.onnx (e.g. the fp32 models/skyeye_lite.onnx)")
     parser.add_argument("--out", default=None, help="report directory (default runs/demo; replaced on every run)")
     parser.add_argument("--offline", action="store_true", help="run ONNX Runtime here instead of the live node")
     parser.add_argument("--every", type=int, default=10, help="a picture for every N-th frame (default 10)")
