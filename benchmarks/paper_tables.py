@@ -19,6 +19,11 @@ Resumable: a run whose ``last.pt`` and ``eval_test.json`` exist is skipped; an i
 (``resume=True``). Results after every run: ``benchmarks/results/paper_tables.json`` and ``.md``; the Table 1 models
 are exported to ``models/skyeye_lite.onnx`` and ``models/supervised_lite.onnx`` (with a section of ``models/README.md``).
 
+Manifest mode (``--manifest YAML``): the tables regenerated from named models that their own scripts trained over
+several sessions (the shipped models, ``benchmarks/table2_fraction.sh``, ``benchmarks/table3_rows.sh``): every row
+scored on the manifest's held-out extracts, nothing trained (``benchmarks/paper_tables_manifest.py``;
+the third wave's manifest is ``benchmarks/configs/paper_tables_wave3.yaml``).
+
 Run (the lead; heavy): ``flock /tmp/skyeye_heavy.lock timeout 3h .venv/bin/python benchmarks/paper_tables.py``;
 ``--dry-run`` prints the plan, steps and an estimated wall time, and writes nothing.
 """
@@ -86,6 +91,9 @@ def parse_args(argv=None):
     p.add_argument("--est-export-s", type=float, default=46.0, help="dry-run estimate: seconds per ONNX export")
     p.add_argument("--est-plabel-s", type=float, default=0.35, help="dry-run estimate: pseudolabel s per window")
     p.add_argument("--dry-run", action="store_true", help="print the plan and estimated wall time only")
+    p.add_argument("--manifest", default=None,
+                   help="score the models a YAML manifest names and render Tables 1-3 from them (trains nothing; "
+                        "--work caches the scores, --results defaults to benchmarks/results/paper_tables_MANIFEST.json)")
     a = p.parse_args(argv)
     a.tables = sorted({int(t) for t in a.tables.split(",") if t.strip()})
     if not set(a.tables) <= {1, 2} or not a.tables:
@@ -264,6 +272,12 @@ def update_models_readme(path: Path, section: str) -> None:
 def main(argv=None) -> int:
     a = parse_args(argv)
     work = Path(a.work)
+    if a.manifest:
+        from paper_tables_manifest import collect
+
+        results = Path(a.results) if a.results != str(RESULTS) else \
+            RESULTS.with_name(f"paper_tables_{Path(a.manifest).stem.removeprefix('paper_tables_')}.json")
+        return collect(a.manifest, work, results, every=a.eval_every, threads=a.threads)
     t_start = time.perf_counter()
     batch = a.batch_size or default_batch(a.profile)
     per_scene = labelled_per_scene(a.train)

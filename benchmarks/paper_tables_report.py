@@ -140,3 +140,82 @@ def models_readme(results: dict) -> str:
                   f"- held-out mIoU (town seeds {results['data']['test']['town_seeds']}): {_f(miou)}",
                   f"- export: `{e['command']}` ({e['size_mb']} MB)", ""]
     return "\n".join(lines)
+
+
+# ---- paper_tables.py --manifest: the tables from named models (benchmarks/paper_tables_manifest.py) --------------
+T1_LABELS = {"ipm": ("IPM", False), "supervised": ("Supervised (BEV GT), same net + budget", True),
+             "skyeye": ("SkyEye (no BEV GT)", False)}
+T3_LABELS = {"full": ("SkyEye, full pseudolabels", "full"),
+             "no_accum": ("w/o accumulation (t0 alone)", "no_accumulation"),
+             "ipm": ("IPM instead of depth", "ipm_instead_of_depth"),
+             "points": ("w/o clustering, w/o box", "no_clustering_no_box"),
+             "cluster": ("clustering, w/o box", "clustering_no_box")}
+
+
+def _row(results: dict, key: str) -> dict | None:
+    return (results["rows"].get(key) or {}).get("eval")
+
+
+def _cell(r: dict | None, field: str = "miou") -> str:
+    if r is None:
+        return "not run"
+    return _f(r[field] if field == "miou" else r["per_class"][field])
+
+
+def render_manifest(results: dict) -> str:
+    """Markdown of the manifest mode: Tables 1-3 with every row's model, command and sha256."""
+    from skyeye_core.evaluate.paper import PAPER_TABLE3
+
+    m = results["manifest"]
+    out = ["# Paper Tables 1-3 on synthetic drives, regenerated from the named models (lite profile, CPU)", "",
+           f"Command: `{results['command']}` (commit {results.get('git_commit', '?')}). Machine: {results['machine']}. "
+           f"Date: {results['date']}. Load average {results['load_average_start'][0]:.2f} at the start, "
+           f"{results.get('load_average_end', [0])[0]:.2f} at the end (scores do not depend on load).", "",
+           f"Every row is scored here on the held-out extracts {m['test']} (every {results['every']}. frame; never "
+           "used to select or tune anything) by `skyeye_core.evaluate.evaluate`, the code of `skyeye evaluate`; "
+           "a cached score is reused only for the same model file (sha256), extracts and frame step.", "",
+           "## Table 1 (held-out test towns)", ""]
+    rows = {}
+    for key, (label, gt) in T1_LABELS.items():
+        r = _row(results, f"table1.{key}")
+        if r:
+            rows[label] = dict(r, bev_gt=gt)
+    out.append(table1_markdown(rows, include_paper=True) if rows else "(no Table 1 row scored)\n")
+    t2 = m["table2"]
+    if t2["runs"]:
+        ps = t2["percents"]
+        out += ["## Table 2 (mIoU by label fraction, held-out test towns)", "",
+                f"Training data: {t2['train']}. Each run's schedule and command are listed under Runs.", "",
+                "| Method | " + " | ".join(f"{p:g} %" for p in ps) + " |", "|" + "---|" * (len(ps) + 1)]
+        for key, label in TABLE2_ROWS:
+            out.append(f"| {label} | " + " | ".join(_cell(_row(results, f"table2.{key}_{p:g}")) for p in ps) + " |")
+        pp = list(PAPER_TABLE2["percent"])
+        for key, _label in TABLE2_ROWS:
+            vals = [PAPER_TABLE2[PAPER_T2[key]][pp.index(p)] if p in pp else None for p in ps]
+            out.append(f"| paper: {PAPER_T2[key]} (KITTI-360) | " + " | ".join(_f(v) for v in vals) + " |")
+        out.append("")
+        gains = []
+        for p in ps:
+            a, b = _row(results, f"table2.skyeye_{p:g}"), _row(results, f"table2.skyeye_noimpl_{p:g}")
+            if a and b:
+                gains.append(f"{p:g} %: {a['miou'] - b['miou']:+.2f} pp")
+        if gains:
+            out += ["Implicit pretraining (SkyEye - SkyEye*): " + ", ".join(gains) + " (target >= +5 pp at 1 %).", ""]
+    if m["table3"]:
+        out += ["## Table 3 (explicit-supervision ablation: pseudolabels without one part)", "",
+                "| Pseudolabels | mIoU | car IoU | paper mIoU (KITTI-360, 100 %) |", "|---|---|---|---|"]
+        for key, (label, paper_key) in T3_LABELS.items():
+            if key in m["table3"]:
+                r = _row(results, f"table3.{key}")
+                out.append(f"| {label} | {_cell(r)} | {_cell(r, 'car')} | {_f(PAPER_TABLE3[paper_key])} |")
+        out.append("")
+    out += ["## Runs", "", "| row | model | sha256 | labels | % | steps | train data | held-out mIoU | command |",
+            "|" + "---|" * 9]
+    for key, row in results["rows"].items():
+        s, r = row["spec"], row["eval"]
+        sha = (r or {}).get("model_sha256", "")
+        out.append(f"| {key} | `{s.get('model', 'IPM baseline')}` | {sha[:12] if not sha.startswith('ipm') else ''} | "
+                   f"{s.get('labels', '')} | {s.get('percent', '')} | {s.get('steps', '')} | {s.get('train', '')} | "
+                   f"{_cell(r)} | {('`' + s['command'] + '`') if s.get('command') else ''}"
+                   + (f" ({s['note']})" if s.get("note") else "") + " |")
+    return "\n".join(out) + "\n"

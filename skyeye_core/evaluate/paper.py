@@ -1,13 +1,13 @@
 """The paper's published numbers (SkyEye, CVPR 2023, KITTI-360; IoU in percent), for side-by-side tables.
 
-Source: the paper's Table 1 and Table 2 as transcribed in skyeye-reference.md section 9 (the same numbers as
+Source: the paper's Tables 1, 2 and 3 as transcribed in skyeye-reference.md section 9 (the same numbers as
 ``/work/shared/reference/paper_tables.json``; ``tests/core/evaluate`` checks they agree when that file exists).
 Class order is :data:`skyeye_core.classes.BEV_CLASSES`.
 """
 
 from __future__ import annotations
 
-__all__ = ["PAPER_TABLE1", "PAPER_TABLE2"]
+__all__ = ["PAPER_TABLE1", "PAPER_TABLE2", "PAPER_TABLE3"]
 
 # method -> (uses BEV GT for training, per-class IoU in BEV_CLASSES order, mIoU)
 PAPER_TABLE1: dict[str, tuple[bool, tuple[float, ...], float]] = {
@@ -27,4 +27,13 @@ PAPER_TABLE2: dict[str, tuple[float, ...]] = {
     "PoBEV (with GT)": (13.21, 19.51, 27.89, 30.44, 30.43),
     "SkyEye* (no implicit)": (15.22, 21.06, 28.46, 29.64, 30.23),
     "SkyEye": (22.71, 28.15, 29.88, 30.55, 30.49),
+}
+
+# Table 3: explicit-supervision ablation (mIoU, 100 % of the pseudolabels): the pseudolabel generator without one part.
+PAPER_TABLE3: dict[str, float] = {
+    "full": 30.49,
+    "no_accumulation": 23.26,
+    "ipm_instead_of_depth": 25.57,
+    "no_clustering_no_box": 29.79,
+    "clustering_no_box": 28.40,
 }

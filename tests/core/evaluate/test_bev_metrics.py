@@ -8,7 +8,7 @@ import pytest
 
 from skyeye_core.classes import BEV_CLASSES
 from skyeye_core.evaluate.bev_metrics import BevMetrics, table1_markdown
-from skyeye_core.evaluate.paper import PAPER_TABLE1, PAPER_TABLE2
+from skyeye_core.evaluate.paper import PAPER_TABLE1, PAPER_TABLE2, PAPER_TABLE3
 
 
 def _two_frames() -> BevMetrics:
@@ -85,3 +85,4 @@ def test_embedded_paper_numbers_match_the_reference_json():
         assert d["table1_kitti360"][name]["bev_gt"] == gt
     t2 = d["table2_label_fraction_miou"]
     assert list(PAPER_TABLE2["SkyEye"]) == t2["SkyEye"] and list(PAPER_TABLE2["epochs"]) == t2["epochs"]
+    assert PAPER_TABLE3 == d["table3_explicit_ablation_miou"]

@@ -1,0 +1,65 @@
+# Paper Tables 1-3 of the third wave, regenerated from these models by
+#   python benchmarks/paper_tables.py --manifest benchmarks/configs/paper_tables_wave3.yaml --threads 2
+# (scores every row on the held-out towns 21 + 22; results in benchmarks/results/paper_tables_wave3.{json,md}).
+# Data: benchmarks/make_synthetic_splits.sh and benchmarks/make_more_train_towns.sh (/work/data); the run
+# directories under /work/runs are made by the commands given per row. Val town 15 is the only tuning split.
+test: [/work/data/ex/test]
+profile: lite
+
+table1:
+  ipm:
+    baseline: ipm
+    command: skyeye evaluate models/skyeye_lite.onnx /work/data/ex/test --baseline ipm
+  supervised:
+    model: models/supervised_lite.onnx
+    labels: gt
+    train: town seeds 11-14, 16-19, 24, 25 (3 000 frames)
+    samples: 19320
+    command: see models/README.md (session-2 4-town run, then --init from it on 10 towns, 2 000 steps)
+  skyeye:
+    model: models/skyeye_lite.onnx
+    labels: pseudo
+    train: town seeds 11-14, 16-19, 24, 25 (3 000 frames)
+    samples: 20520
+    command: benchmarks/train_lite_wave3.sh, then the 10-town continuation in models/README.md
+
+table2:
+  percents: [1, 10, 100]
+  train: >-
+    town seeds 11-14 (/work/data/ex/train, 1 200 frames, 300 per town); 1 % = 12 frames, 10 % = 120 frames,
+    best checkpoint by the val town's curve (pseudolabels for SkyEye and SkyEye*, BEV GT for supervised);
+    SkyEye's implicit stage: /work/runs/implicit (300 steps); SkyEye* and supervised start from the ImageNet backbone
+  runs:
+    skyeye_1: {model: /work/runs/table2_1pct/skyeye/best.pt, labels: pseudo, percent: 1, steps: 300,
+               command: benchmarks/table2_fraction.sh 1 300 50}
+    skyeye_noimpl_1: {model: /work/runs/table2_1pct/skyeye_noimpl/best.pt, labels: pseudo, percent: 1, steps: 300,
+                      command: benchmarks/table2_fraction.sh 1 300 50}
+    supervised_1: {model: /work/runs/table2_1pct/supervised/best.pt, labels: gt, percent: 1, steps: 300,
+                   command: benchmarks/table2_fraction.sh 1 300 50}
+    skyeye_10: {model: /work/runs/table2_10pct/skyeye/best.pt, labels: pseudo, percent: 10, steps: 1500,
+                command: benchmarks/table2_fraction.sh 10 1500 150}
+    skyeye_noimpl_10: {model: /work/runs/table2_10pct/skyeye_noimpl/best.pt, labels: pseudo, percent: 10,
+                       steps: 1500, command: benchmarks/table2_fraction.sh 10 1500 150}
+    supervised_10: {model: /work/runs/table2_10pct/supervised/best.pt, labels: gt, percent: 10, steps: 1500,
+                    command: benchmarks/table2_fraction.sh 10 1500 150}
+    skyeye_100: {model: "git:544cdbc:models/skyeye_lite.onnx", labels: pseudo, percent: 100, steps: 2830,
+                 command: benchmarks/train_lite_wave3.sh,
+                 note: "the session-2 4-town SkyEye model: 1 800 + 1 030 steps, both phases stopped by hand on the val curve"}
+    supervised_100: {model: "git:d45d30b:models/supervised_lite.onnx", labels: gt, percent: 100, steps: 2830,
+                     command: "skyeye train /work/data/ex/train --stage explicit --labels gt --out RUN --steps 2830 --num-threads 2 --val /work/data/ex/val --val-every 200",
+                     note: the session-2 4-town supervised reference}
+    skyeye_noimpl_100: {model: /work/runs/table2_100pct/skyeye_noimpl/best.pt, labels: pseudo, percent: 100,
+                        steps: 2830, command: ROWS=skyeye_noimpl benchmarks/table2_fraction.sh 100 2830 200,
+                        note: the supervised reference's schedule}
+
+table3:
+  full: {model: /work/runs/table2_10pct/skyeye/best.pt, labels: pseudo, percent: 10, steps: 1500,
+         command: benchmarks/table2_fraction.sh 10 1500 150, note: the SkyEye row of Table 2 at 10 %}
+  no_accum: {model: /work/runs/table3/no_accum/run/best.pt, labels: pseudo, percent: 10, steps: 1500,
+             command: benchmarks/table3_rows.sh no_accum}
+  ipm: {model: /work/runs/table3/ipm/run/best.pt, labels: pseudo, percent: 10, steps: 1500,
+        command: benchmarks/table3_rows.sh ipm}
+  points: {model: /work/runs/table3/points/run/best.pt, labels: pseudo, percent: 10, steps: 1500,
+           command: benchmarks/table3_rows.sh points}
+  cluster: {model: /work/runs/table3/cluster/run/best.pt, labels: pseudo, percent: 10, steps: 1500,
+            command: benchmarks/table3_rows.sh cluster}

@@ -1,0 +1,85 @@
+"""benchmarks/paper_tables.py --manifest: manifest checks, rows without a model, the rendered Tables 1-3."""
+
+import importlib
+import json
+import sys
+from pathlib import Path
+
+import pytest
+
+REPO = Path(__file__).resolve().parents[3]
+
+
+@pytest.fixture(scope="module")
+def mf():
+    sys.path.insert(0, str(REPO / "benchmarks"))
+    return importlib.import_module("paper_tables_manifest")
+
+
+def _result(miou: float, car: float) -> dict:
+    names = ("road", "sidewalk", "building", "terrain", "person", "two_wheeler", "car", "truck")
+    per = {n: 0.0 for n in names} | {"car": car}
+    return {"miou": miou, "miou_present": miou, "per_class": per, "present": {n: True for n in names},
+            "frames": 4, "cells": 100, "model_sha256": "ab" * 32}
+
+
+def test_manifest_errors_name_the_file_and_the_key(mf, tmp_path):
+    p = tmp_path / "m.yaml"
+    p.write_text("test: [/x]\ntable9: {}\n")
+    with pytest.raises(mf.ManifestError, match=r"m\.yaml: unknown key 'table9'"):
+        mf.load_manifest(p)
+    p.write_text("test: [/x]\ntable2: {percents: [1], runs: {skyeye_5: {model: a.onnx}}}\n")
+    with pytest.raises(mf.ManifestError, match=r"table2\.runs\.skyeye_5: unknown row"):
+        mf.load_manifest(p)
+    p.write_text("test: [/x]\ntable3: {no_accum: {model: a.onnx, epochs: 3}}\n")
+    with pytest.raises(mf.ManifestError, match=r"table3\.no_accum: unknown key 'epochs'"):
+        mf.load_manifest(p)
+    p.write_text("table1: {}\n")
+    with pytest.raises(mf.ManifestError, match="key 'test'"):
+        mf.load_manifest(p)
+
+
+def test_shipped_manifest_loads(mf):
+    m = mf.load_manifest(REPO / "benchmarks" / "configs" / "paper_tables_wave3.yaml")
+    assert set(m["table1"]) == {"ipm", "supervised", "skyeye"}
+    assert len(m["table2"]["runs"]) == 3 * len(m["table2"]["percents"])  # every Table 2 cell named
+    assert set(m["table3"]) == set(mf.TABLE3_KEYS)
+
+
+def test_rows_without_a_model_are_not_run_and_nothing_is_scored(mf, tmp_path, monkeypatch):
+    test_dir = tmp_path / "test"
+    test_dir.mkdir()
+    p = tmp_path / "m.yaml"
+    p.write_text(f"test: [{test_dir}]\ntable3: {{no_accum: {{model: {tmp_path / 'absent.pt'}}}}}\n")
+    out = tmp_path / "res.json"
+    assert mf.collect(str(p), tmp_path / "work", out) == 0
+    res = json.loads(out.read_text())
+    assert res["rows"]["table3.no_accum"]["eval"] is None
+    assert "| w/o accumulation (t0 alone) | not run | not run | 23.26 |" in out.with_suffix(".md").read_text()
+    p.write_text(f"test: [{tmp_path / 'nope'}]\n")
+    assert mf.collect(str(p), tmp_path / "work", out) == 2  # a missing test extract: error, exit 2
+
+
+def test_rendered_tables_put_each_score_in_its_cell(mf):
+    from paper_tables_report import render_manifest
+
+    spec = {"model": "m.onnx", "labels": "pseudo", "command": "benchmarks/table2_fraction.sh 10 1500 150"}
+    results = {
+        "command": "python benchmarks/paper_tables.py --manifest m.yaml", "machine": "x", "date": "d",
+        "load_average_start": [0.5], "load_average_end": [0.6], "every": 1,
+        "manifest": {"test": ["/t"], "profile": "lite", "table1": {"skyeye": spec},
+                     "table2": {"percents": [1.0, 10.0], "train": "towns 11-14",
+                                "runs": {"skyeye_10": spec, "skyeye_noimpl_10": spec}},
+                     "table3": {"full": spec, "ipm": spec}},
+        "rows": {"table1.skyeye": {"spec": spec, "eval": _result(32.0, 28.0)},
+                 "table2.skyeye_10": {"spec": spec, "eval": _result(25.0, 10.0)},
+                 "table2.skyeye_noimpl_10": {"spec": spec, "eval": _result(21.5, 9.0)},
+                 "table3.full": {"spec": spec, "eval": _result(25.0, 10.0)},
+                 "table3.ipm": {"spec": spec, "eval": _result(19.25, 3.5)}},
+    }
+    md = render_manifest(results)
+    assert "| SkyEye | not run | 25.00 |" in md  # Table 2: 1 % not run, 10 % scored
+    assert "| SkyEye* (no implicit) | not run | 21.50 |" in md
+    assert "10 %: +3.50 pp" in md
+    assert "| IPM instead of depth | 19.25 | 3.50 | 25.57 |" in md
+    assert "| SkyEye (no BEV GT) | no |" in md  # Table 1 row with its GT? column
