@@ -4,7 +4,7 @@
 # (Table 2 protocol: 100 epochs at 1 %, 50 at 10 %; STEPS = epochs x ceil(subset frames / batch 4)) on the training
 # towns 11-14, best checkpoint by the val curve (seed 15: pseudolabels for the two SkyEye runs, BEV GT for the
 # supervised one), scored on the held-out towns 21 + 22.
-# Usage: [ROWS="skyeye skyeye_noimpl supervised"] benchmarks/table2_fraction.sh PERCENT STEPS [VAL_EVERY]
+# Usage: [ROWS="skyeye skyeye_noimpl supervised"] [IMPLICIT=CKPT] [OUT=DIR] benchmarks/table2_fraction.sh PERCENT STEPS [VAL_EVERY]
 #   1 %:  12 frames (3 per town)  -> 100 epochs x 3 steps  = 300 steps
 #   10 %: 120 frames (30 per town) -> 50 epochs x 30 steps = 1 500 steps
 #   100 %: 1 200 frames; the supervised 4-town reference's schedule, 2 830 steps (models/README.md)
@@ -17,7 +17,8 @@ STEPS=${2:?steps}
 VE=${3:-$(( STEPS / 6 > 50 ? STEPS / 6 : 50 ))}
 S=${SKYEYE:-.venv/bin/skyeye}
 RUNS=${RUNS:-/work/runs}
-R=$RUNS/table2_${P}pct
+R=${OUT:-$RUNS/table2_${P}pct}
+IMPLICIT=${IMPLICIT:-$RUNS/implicit/last.pt}  # SkyEye's stage-1 weights
 mkdir -p "$R"
 common="--percent $P --steps $STEPS --num-threads 2 --val /work/data/ex/val --val-every $VE --checkpoint-every 100 --no-progress"
 train() {  # NAME ARGS...
@@ -33,7 +34,7 @@ train() {  # NAME ARGS...
 }
 for row in ${ROWS:-skyeye skyeye_noimpl supervised}; do
   case $row in
-    skyeye) train skyeye --labels pseudo --init "$RUNS/implicit/last.pt";;
+    skyeye) train skyeye --labels pseudo --init "$IMPLICIT";;
     skyeye_noimpl) train skyeye_noimpl --labels pseudo;;
     supervised) train supervised --labels gt;;
     *) echo "table2_fraction.sh: unknown row '$row' (expected skyeye, skyeye_noimpl, supervised)" >&2; exit 2;;
