@@ -1,7 +1,7 @@
 #!/bin/bash
 # Table 3 (explicit-supervision ablation) on synthetic drives, lite profile, 2 threads: the BEV model trained on
 # pseudolabels made without one part of the generator, everything else as the SkyEye row of Table 2 at 10 %
-# (benchmarks/table2_fraction.sh 10 1500: implicit stage-1 init, 10 % of the labelled frames of towns 11-14,
+# (benchmarks/table2_fraction.sh 10 1500: implicit stage-1 init IMPLICIT, default RUNS/implicit_long/last.pt, 10 % of the labelled frames of towns 11-14,
 # 1 500 steps = the paper's 50 epochs, best checkpoint on the val town's pseudolabels of the same variant), scored on
 # the held-out towns 21 + 22. The full row is that Table 2 run (RUNS/table2_10pct/skyeye).
 # Rows (skyeye_core/profiles/pseudolabels.yaml keys; the paper's Table 3 names):
@@ -18,6 +18,7 @@ cd "$(dirname "$0")/.."
 S=${SKYEYE:-.venv/bin/skyeye}
 RUNS=${RUNS:-/work/runs}
 T=$RUNS/table3
+IMPLICIT=${IMPLICIT:-$RUNS/implicit_long/last.pt}
 declare -A KEY=([no_accum]="accumulate: false" [ipm]="lift: ipm" [points]="dynamic_mode: points"
                 [cluster]="dynamic_mode: cluster")
 rows=("$@"); [ ${#rows[@]} -eq 0 ] && rows=(no_accum ipm points cluster)
@@ -45,7 +46,7 @@ for row in "${rows[@]}"; do
   view /work/data/ex/val "$D/val_view" "$D/pl_val"
   date -u; uptime
   resume=""; [ -f "$D/run/last.pt" ] && resume="--resume"
-  $S train "$D/train_view" --stage explicit --labels pseudo --init "$RUNS/implicit/last.pt" --out "$D/run" \
+  $S train "$D/train_view" --stage explicit --labels pseudo --init "$IMPLICIT" --out "$D/run" \
     --percent 10 --steps 1500 --num-threads 2 --val "$D/val_view" --val-every 150 --checkpoint-every 100 \
     --no-progress $resume
   date -u; uptime

@@ -28,23 +28,27 @@ table2:
   train: >-
     town seeds 11-14 (/work/data/ex/train, 1 200 frames, 300 per town); 1 % = 12 frames, 10 % = 120 frames,
     best checkpoint by the val town's curve (pseudolabels for SkyEye and SkyEye*, BEV GT for supervised);
-    SkyEye's implicit stage: /work/runs/implicit (300 steps); SkyEye* and supervised start from the ImageNet backbone
+    SkyEye's implicit stage: /work/runs/implicit_long (300 + 1 200 steps on towns 11-14, val FV mIoU 50.5 -> 60.0:
+    `skyeye train /work/data/ex/train --stage implicit --init /work/runs/implicit/last.pt --out /work/runs/implicit_long
+    --steps 1200 --num-threads 2 --val /work/data/ex/val --val-every 150`); SkyEye* and supervised start from the
+    ImageNet backbone
   runs:
-    skyeye_1: {model: /work/runs/table2_1pct/skyeye/best.pt, labels: pseudo, percent: 1, steps: 300,
-               command: benchmarks/table2_fraction.sh 1 300 50}
+    skyeye_1: {model: /work/runs/table2_1pct_implong/skyeye/best.pt, labels: pseudo, percent: 1, steps: 300,
+               command: "ROWS=skyeye IMPLICIT=/work/runs/implicit_long/last.pt OUT=/work/runs/table2_1pct_implong benchmarks/table2_fraction.sh 1 300 50",
+               note: "the 300-step implicit stage of session 2 gave 15.41 here"}
     skyeye_noimpl_1: {model: /work/runs/table2_1pct/skyeye_noimpl/best.pt, labels: pseudo, percent: 1, steps: 300,
                       command: benchmarks/table2_fraction.sh 1 300 50}
     supervised_1: {model: /work/runs/table2_1pct/supervised/best.pt, labels: gt, percent: 1, steps: 300,
                    command: benchmarks/table2_fraction.sh 1 300 50}
     skyeye_10: {model: /work/runs/table2_10pct/skyeye/best.pt, labels: pseudo, percent: 10, steps: 1500,
-                command: benchmarks/table2_fraction.sh 10 1500 150}
+                command: IMPLICIT=/work/runs/implicit_long/last.pt benchmarks/table2_fraction.sh 10 1500 150}
     skyeye_noimpl_10: {model: /work/runs/table2_10pct/skyeye_noimpl/best.pt, labels: pseudo, percent: 10,
                        steps: 1500, command: benchmarks/table2_fraction.sh 10 1500 150}
     supervised_10: {model: /work/runs/table2_10pct/supervised/best.pt, labels: gt, percent: 10, steps: 1500,
                     command: benchmarks/table2_fraction.sh 10 1500 150}
     skyeye_100: {model: "git:544cdbc:models/skyeye_lite.onnx", labels: pseudo, percent: 100, steps: 2830,
                  command: benchmarks/train_lite_wave3.sh,
-                 note: "the session-2 4-town SkyEye model: 1 800 + 1 030 steps, both phases stopped by hand on the val curve"}
+                 note: "the session-2 4-town SkyEye model: its implicit stage was the 300-step one; explicit 1 800 + 1 030 steps, both phases stopped by hand on the val curve"}
     supervised_100: {model: "git:d45d30b:models/supervised_lite.onnx", labels: gt, percent: 100, steps: 2830,
                      command: "skyeye train /work/data/ex/train --stage explicit --labels gt --out RUN --steps 2830 --num-threads 2 --val /work/data/ex/val --val-every 200",
                      note: the session-2 4-town supervised reference}
