@@ -1,8 +1,8 @@
 #!/bin/bash
 # Table 3 (explicit-supervision ablation) on synthetic drives, lite profile, 2 threads: the BEV model trained on
 # pseudolabels made without one part of the generator, everything else as the SkyEye row of Table 2 at 10 %
-# (benchmarks/table2_fraction.sh 10 1500: implicit stage-1 init IMPLICIT, default RUNS/implicit_long/last.pt, 10 % of the labelled frames of towns 11-14,
-# 1 500 steps = the paper's 50 epochs, best checkpoint on the val town's pseudolabels of the same variant), scored on
+# (benchmarks/table2_fraction.sh 10 1500: implicit stage-1 init IMPLICIT, default RUNS/implicit_long/last.pt,
+# 10 % of the labelled frames of towns 11-14, 1 500 steps = the paper's 50 epochs, best checkpoint on the val town's pseudolabels of the same variant), scored on
 # the held-out towns 21 + 22. The full row is that Table 2 run (RUNS/table2_10pct/skyeye).
 # Rows (skyeye_core/profiles/pseudolabels.yaml keys; the paper's Table 3 names):
 #   no_accum  accumulate: false        "w/o accumulation" (t0 alone)
