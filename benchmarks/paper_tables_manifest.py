@@ -22,7 +22,7 @@ Manifest (YAML; paths relative to the repository unless absolute)::
 
 ``model`` may be ``git:COMMIT:PATH`` (a file as committed, e.g. a replaced shipped model), written once under
 ``WORK/git/``. A row whose model file does not exist yet is shown as not run. Scores are cached in
-``WORK/evals/SECTION_NAME.json`` keyed by the model file's sha256, the test extracts and ``--eval-every``; a
+``WORK/evals/SHA.json`` keyed by the model file's sha256, the test extracts and ``--eval-every``; a
 changed file is scored again.
 """
 
@@ -127,7 +127,6 @@ def score(section: str, name: str, spec: dict, m: dict, work: Path, every: int, 
     from skyeye_core.evaluate import evaluate
     from skyeye_core.model.config import load_profile
 
-    cache = work / "evals" / f"{section}_{name}.json"
     if spec.get("baseline"):
         model, sha = None, "ipm:" + m["profile"]
     else:
@@ -135,6 +134,7 @@ def score(section: str, name: str, spec: dict, m: dict, work: Path, every: int, 
         if not model.is_file():
             return None
         sha = sha256(model)
+    cache = work / "evals" / f"{sha.replace(':', '_')[:24]}.json"  # one score per model file (rows may share one)
     key = {"model_sha256": sha, "test": m["test"], "every": every}
     if cache.is_file():
         old = json.loads(cache.read_text())
