@@ -48,11 +48,15 @@ def table2(results: dict) -> str:
         lines.append(f"| {label} | " + " | ".join(_f(v) for v in vals) + " |")
     steps = [results["runs"].get(f"skyeye_{p:g}", {}).get("steps") for p in percents]
     lines.append("| steps per run (cap = budget) | " + " | ".join("–" if s is None else str(s) for s in steps) + " |")
+    return "\n".join(lines + paper_table2_lines(percents)) + "\n"
+
+
+def paper_table2_lines(percents) -> list[str]:
+    """The paper's Table 2 rows (KITTI-360) at ``percents``, "–" where it has no column."""
     pp = list(PAPER_TABLE2["percent"])
-    for key, _label in TABLE2_ROWS:
-        vals = [PAPER_TABLE2[PAPER_T2[key]][pp.index(p)] if p in pp else None for p in percents]
-        lines.append(f"| paper: {PAPER_T2[key]} (KITTI-360) | " + " | ".join(_f(v) for v in vals) + " |")
-    return "\n".join(lines) + "\n"
+    return [f"| paper: {PAPER_T2[key]} (KITTI-360) | "
+            + " | ".join(_f(PAPER_TABLE2[PAPER_T2[key]][pp.index(p)] if p in pp else None) for p in percents) + " |"
+            for key, _label in TABLE2_ROWS]
 
 
 def runs_table(results: dict) -> str:
@@ -189,11 +193,7 @@ def render_manifest(results: dict) -> str:
                 "| Method | " + " | ".join(f"{p:g} %" for p in ps) + " |", "|" + "---|" * (len(ps) + 1)]
         for key, label in TABLE2_ROWS:
             out.append(f"| {label} | " + " | ".join(_cell(_row(results, f"table2.{key}_{p:g}")) for p in ps) + " |")
-        pp = list(PAPER_TABLE2["percent"])
-        for key, _label in TABLE2_ROWS:
-            vals = [PAPER_TABLE2[PAPER_T2[key]][pp.index(p)] if p in pp else None for p in ps]
-            out.append(f"| paper: {PAPER_T2[key]} (KITTI-360) | " + " | ".join(_f(v) for v in vals) + " |")
-        out.append("")
+        out += paper_table2_lines(ps) + [""]
         gains = []
         for p in ps:
             a, b = _row(results, f"table2.skyeye_{p:g}"), _row(results, f"table2.skyeye_noimpl_{p:g}")
