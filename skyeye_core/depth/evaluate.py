@@ -3,6 +3,10 @@
 Per-image metrics averaged over the images (the KITTI / Monodepth2 protocol), plus the same
 over all pixels pooled, and abs rel / delta<1.25 per distance band. GT pixels count where
 ``min_depth_m < gt <= max_depth_m``; predictions are clipped to that range.
+
+Per FV class (frames with ``fv_semantic/`` of the image's size): abs rel / delta<1.25 pooled over the class's pixels,
+at every distance and within ``near_m`` (issue 21's "within 10 m every class" target; near vehicles are where the
+photometric loss had no supervision).
 """
 
 from __future__ import annotations
@@ -13,14 +17,16 @@ from pathlib import Path
 
 import numpy as np
 
+from ..classes import FV_CLASSES
 from ..data.extract import Extract
 from ..data.files import atomic_write_bytes, atomic_write_json
 from ..errors import InputError
 from .metrics import METRIC_NAMES, depth_metrics
 
-__all__ = ["eval_depth", "markdown_table", "DEFAULT_BANDS_M"]
+__all__ = ["eval_depth", "markdown_table", "DEFAULT_BANDS_M", "NEAR_M"]
 
 DEFAULT_BANDS_M = ((0.0, 10.0), (10.0, 20.0), (20.0, 40.0), (40.0, 80.0))
+NEAR_M = 10.0  # the "near" range of the per-class table
 
 
 def _pooled(rows: list[dict]) -> dict:
@@ -47,6 +53,16 @@ def markdown_table(result: dict) -> str:
     for b in result["bands"]:
         if b["pixels"]:
             lines.append(f"| {b['min_m']:g}-{b['max_m']:g} m | {b['pixels']} | {b['abs_rel']:.3f} | {b['a1']:.3f} |")
+    if result.get("classes"):
+        near = result["near_m"]
+        lines.append("")
+        lines.append(f"| FV class | pixels | abs rel | δ<1.25 | pixels <= {near:g} m | abs rel <= {near:g} m | δ<1.25 <= {near:g} m |")
+        lines.append("|---|---|---|---|---|---|---|")
+        for c in result["classes"]:
+            a, n = c["all"], c["near"]
+            cells = [f"{a['pixels']}", f"{a['abs_rel']:.3f}" if a["pixels"] else "-", f"{a['a1']:.3f}" if a["pixels"] else "-",
+                     f"{n['pixels']}", f"{n['abs_rel']:.3f}" if n["pixels"] else "-", f"{n['a1']:.3f}" if n["pixels"] else "-"]
+            lines.append(f"| {c['class']} | " + " | ".join(cells) + " |")
     lines.append("")
     lines.append(f"{result['images']} images, GT {result['min_depth_m']:g}-{result['max_depth_m']:g} m, metric (no median scaling).")
     return "\n".join(lines) + "\n"
@@ -54,7 +70,7 @@ def markdown_table(result: dict) -> str:
 
 def eval_depth(extract_dir: str | Path, out: str | Path | None = None, min_depth_m: float = 1e-3,
                max_depth_m: float = 80.0, bands: tuple[tuple[float, float], ...] = DEFAULT_BANDS_M,
-               log: Callable[[str], object] = print) -> dict:
+               near_m: float = NEAR_M, log: Callable[[str], object] = print) -> dict:
     """Score ``depth_pred/`` against ``depth_gt/``; writes ``out`` (default DIR/depth_eval.json) and a
     ``.md`` beside it, prints the table, returns the result dict.
 
@@ -63,6 +79,7 @@ def eval_depth(extract_dir: str | Path, out: str | Path | None = None, min_depth
     """
     ex = Extract(extract_dir)
     rows, band_rows = [], [[] for _ in bands]
+    class_rows: dict[tuple[int, str], list[dict]] = {}  # (FV class id, "all" / "near") -> per-image metrics
     for f in ex.frames:
         gt = ex.depth_gt(f.index)
         if gt is None:
@@ -80,6 +97,15 @@ def eval_depth(extract_dir: str | Path, out: str | Path | None = None, min_depth
             mb = depth_metrics(pred, gt, min_depth_m, max_depth_m, mask=(gt > lo) & (gt <= hi))
             if mb:
                 band_rows[k].append(mb)
+        sem = ex.fv_semantic(f.index)
+        if sem is not None and sem.shape == gt.shape:
+            for c in np.unique(sem):
+                if c >= len(FV_CLASSES):
+                    continue
+                for part, mask in (("all", sem == c), ("near", (sem == c) & (gt <= near_m))):
+                    mc = depth_metrics(pred, gt, min_depth_m, max_depth_m, mask=mask)
+                    if mc:
+                        class_rows.setdefault((int(c), part), []).append(mc)
     n_gt = sum(1 for f in ex.frames if f.has.get("depth_gt"))
     if not rows:
         why = "no depth_gt/ in the extract" if n_gt == 0 else "no depth_pred/ for the frames with GT (run skyeye predict-depth)"
@@ -99,6 +125,15 @@ def eval_depth(extract_dir: str | Path, out: str | Path | None = None, min_depth
             for (lo, hi), br in zip(bands, band_rows)
         ],
     }
+    if class_rows:
+        result["near_m"] = float(near_m)
+        result["classes"] = [
+            {"class": name, **{part: ({"pixels": sum(r["pixels"] for r in class_rows[(c, part)]),
+                                       **{k: _pooled(class_rows[(c, part)])[k] for k in ("abs_rel", "a1")}}
+                                      if (c, part) in class_rows else {"pixels": 0})
+                               for part in ("all", "near")}}
+            for c, name in enumerate(FV_CLASSES) if (c, "all") in class_rows
+        ]
     src = ex.root / "depth_pred" / "_source.json"
     if src.is_file():
         result["prediction_source"] = json.loads(src.read_text())

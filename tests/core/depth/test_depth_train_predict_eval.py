@@ -128,3 +128,33 @@ def test_eval_known_answer(tmp_path):
     assert len(bands) >= 2 and all(b["abs_rel"] == pytest.approx(0.1, abs=2e-3) for b in bands)
     with pytest.raises(InputError, match="nothing to evaluate"):
         eval_depth(write_corridor_extract(tmp_path / "d", n=2, wh=(32, 16)), log=lambda *a: None)
+
+
+def test_eval_per_class_known_answer(tmp_path):
+    """FV labels split the image: 'car' pixels predicted 1.5x too far, the rest exact; per class and within 10 m."""
+    from skyeye_core.classes import FV_CLASSES
+    from skyeye_core.data.files import write_label_png
+
+    ex_dir = write_corridor_extract(tmp_path / "c", n=3, wh=(32, 16))
+    ex = Extract(ex_dir)
+    car, road = FV_CLASSES.index("car"), FV_CLASSES.index("road")
+    for f in ex.frames:
+        gt = ex.depth_gt(f.index)
+        sem = np.full(gt.shape, road, np.uint8)
+        sem[:, :8] = car  # the left quarter
+        write_label_png(ex.path("fv_semantic", f.index), sem)
+        pred = gt.copy()
+        pred[:, :8] *= 1.5
+        write_depth_npy(ex.path("depth_pred", f.index), pred)
+    gt0 = ex.depth_gt(0)
+    res = eval_depth(ex_dir, near_m=1e6, log=lambda *a: None)
+    by = {c["class"]: c for c in res["classes"]}
+    assert set(by) == {"car", "road"}
+    assert by["car"]["all"]["abs_rel"] == pytest.approx(0.5, abs=3e-3)  # float16 storage
+    assert by["car"]["all"]["a1"] == 0.0 and by["road"]["all"]["a1"] == 1.0
+    assert by["road"]["all"]["abs_rel"] == pytest.approx(0.0, abs=2e-3)
+    valid_car = int(np.count_nonzero((gt0[:, :8] > 1e-3) & (gt0[:, :8] <= 80)))
+    assert by["car"]["near"]["pixels"] == 3 * valid_car  # near_m beyond every depth: near == all
+    res = eval_depth(ex_dir, near_m=1e-6, log=lambda *a: None)  # nothing that near
+    assert all(c["near"]["pixels"] == 0 for c in res["classes"])
+    assert "| car |" in (ex_dir / "depth_eval.md").read_text()
