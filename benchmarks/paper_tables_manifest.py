@@ -17,6 +17,8 @@ Manifest (YAML; paths relative to the repository unless absolute)::
       train: "town seeds 11-14"
       runs:                             # {skyeye, skyeye_noimpl, supervised}_{percent}
         skyeye_1: {model: /work/runs/table2_1pct/skyeye/best.pt, steps: 300, command: "..."}
+      repeats:                          # optional: the same cell with another --seed, {row}_{percent}_seed{N}
+        skyeye_1_seed1: {model: /work/runs/table2_1pct_seed1/skyeye/best.pt, command: "SEED=1 ..."}
     table3:                             # rows full, no_accum, ipm, points, cluster
       full: {model: ..., command: "..."}
 
@@ -81,13 +83,21 @@ def load_manifest(path: str | Path) -> dict:
         return out
 
     t2 = m.get("table2") or {}
+    bad_t2 = set(t2) - {"percents", "train", "runs", "repeats"}
+    if bad_t2:
+        raise ManifestError(f"{path}: table2: unknown key {sorted(bad_t2)[0]!r} (expected percents, train, runs, repeats)")
     percents = [float(p) for p in t2.get("percents", [])]
     t2_names = {f"{k}_{p:g}" for k in TABLE2_KEYS for p in percents}
+
+    def is_repeat(name: str) -> bool:
+        cell, sep, seed = name.rpartition("_seed")
+        return bool(sep) and cell in t2_names and seed.isdigit()
     return {
         "path": str(path), "test": [str(t) for t in m["test"]], "profile": str(m.get("profile", "lite")),
         "table1": runs("table1", m.get("table1"), lambda n: n in TABLE1_KEYS),
         "table2": {"percents": percents, "train": t2.get("train", ""),
-                   "runs": runs("table2.runs", t2.get("runs"), lambda n: n in t2_names)},
+                   "runs": runs("table2.runs", t2.get("runs"), lambda n: n in t2_names),
+                   "repeats": runs("table2.repeats", t2.get("repeats"), is_repeat)},
         "table3": runs("table3", m.get("table3"), lambda n: n in TABLE3_KEYS),
     }
 
@@ -178,7 +188,8 @@ def collect(manifest: str, work: Path, results_path: Path, every: int = 1, threa
                                      text=True).stdout.strip(),
         "load_average_start": list(os.getloadavg()), "manifest": m, "every": every, "rows": {},
     }
-    sections = [("table1", m["table1"]), ("table2", m["table2"]["runs"]), ("table3", m["table3"])]
+    sections = [("table1", m["table1"]), ("table2", m["table2"]["runs"]), ("table2", m["table2"]["repeats"]),
+                ("table3", m["table3"])]
     for section, rows in sections:
         for name, spec in rows.items():
             try:

@@ -166,6 +166,44 @@ def _cell(r: dict | None, field: str = "miou") -> str:
     return _f(r[field] if field == "miou" else r["per_class"][field])
 
 
+def _repeats_lines(results: dict, t2: dict) -> list[str]:
+    """Table 2's seed repeats (``table2.repeats``, ``{row}_{percent}_seed{N}``) beside the seed-0 cell, with the mean
+    and the implicit pretraining gain per seed, so the reader sees how much of a difference is noise."""
+    reps = t2.get("repeats") or {}
+    if not reps:
+        return []
+    cells: dict[str, dict[int, dict | None]] = {}
+    for name in reps:
+        cell, _, seed = name.rpartition("_seed")
+        cells.setdefault(cell, {0: _row(results, f"table2.{cell}")})[int(seed)] = _row(results, f"table2.{name}")
+    seeds = sorted({s for c in cells.values() for s in c})
+    lines = ["Seed repeats (the same protocol with another `--seed`: subset, head initialisation, sample order; "
+             "seed 0 is the table's cell):", "",
+             "| Method | % | " + " | ".join(f"seed {s}" for s in seeds) + " | mean |", "|" + "---|" * (len(seeds) + 3)]
+    labels = dict(TABLE2_ROWS)
+    for cell in sorted(cells, key=lambda c: (float(c.rsplit("_", 1)[1]), c)):
+        key, p = cell.rsplit("_", 1)
+        got = [cells[cell].get(s) for s in seeds]
+        vals = [g["miou"] for g in got if g]
+        lines.append(f"| {labels.get(key, key)} | {p} | " + " | ".join(_cell(g) for g in got)
+                     + f" | {_f(sum(vals) / len(vals)) if vals else 'not run'} |")
+    gains = []
+    for p in t2["percents"]:
+        per_seed = []
+        for s in seeds:
+            suffix = "" if s == 0 else f"_seed{s}"
+            a = _row(results, f"table2.skyeye_{p:g}{suffix}")
+            b = _row(results, f"table2.skyeye_noimpl_{p:g}{suffix}")
+            if a and b:
+                per_seed.append((s, a["miou"] - b["miou"]))
+        if len(per_seed) > 1:
+            mean = sum(g for _, g in per_seed) / len(per_seed)
+            gains.append(f"{p:g} %: " + ", ".join(f"seed {s} {g:+.2f}" for s, g in per_seed) + f" (mean {mean:+.2f} pp)")
+    if gains:
+        lines += ["", "Implicit pretraining per seed: " + "; ".join(gains) + "."]
+    return lines + [""]
+
+
 def render_manifest(results: dict) -> str:
     """Markdown of the manifest mode: Tables 1-3 with every row's model, command and sha256."""
     from skyeye_core.evaluate.paper import PAPER_TABLE3
@@ -201,6 +239,7 @@ def render_manifest(results: dict) -> str:
                 gains.append(f"{p:g} %: {a['miou'] - b['miou']:+.2f} pp")
         if gains:
             out += ["Implicit pretraining (SkyEye - SkyEye*): " + ", ".join(gains) + " (target >= +5 pp at 1 %).", ""]
+        out += _repeats_lines(results, t2)
     if m["table3"]:
         out += ["## Table 3 (explicit-supervision ablation: pseudolabels without one part)", "",
                 "| Pseudolabels | mIoU | car IoU | paper mIoU (KITTI-360, 100 %) |", "|---|---|---|---|"]

@@ -55,6 +55,11 @@ table2:
     skyeye_noimpl_100: {model: /work/runs/table2_100pct/skyeye_noimpl/best.pt, labels: pseudo, percent: 100,
                         steps: 2830, command: ROWS=skyeye_noimpl benchmarks/table2_fraction.sh 100 2830 200,
                         note: the supervised reference's schedule}
+  repeats:  # the 1 % cells again with --seed 1 (12 other frames, head init, order): how much of a 1 % gap is noise
+    skyeye_1_seed1: {model: /work/runs/table2_1pct_seed1/skyeye/best.pt, labels: pseudo, percent: 1, steps: 300,
+                     command: "SEED=1 ROWS=\"skyeye skyeye_noimpl\" IMPLICIT=/work/runs/implicit_long/last.pt OUT=/work/runs/table2_1pct_seed1 benchmarks/table2_fraction.sh 1 300 50"}
+    skyeye_noimpl_1_seed1: {model: /work/runs/table2_1pct_seed1/skyeye_noimpl/best.pt, labels: pseudo, percent: 1,
+                            steps: 300, command: "SEED=1 ROWS=\"skyeye skyeye_noimpl\" IMPLICIT=/work/runs/implicit_long/last.pt OUT=/work/runs/table2_1pct_seed1 benchmarks/table2_fraction.sh 1 300 50"}
 
 table3:
   full: {model: /work/runs/table2_10pct/skyeye/best.pt, labels: pseudo, percent: 10, steps: 1500,

@@ -83,3 +83,37 @@ def test_rendered_tables_put_each_score_in_its_cell(mf):
     assert "10 %: +3.50 pp" in md
     assert "| IPM instead of depth | 19.25 | 3.50 | 25.57 |" in md
     assert "| SkyEye (no BEV GT) | no |" in md  # Table 1 row with its GT? column
+
+
+def test_seed_repeats_are_checked_and_rendered_beside_their_cell(mf, tmp_path):
+    from paper_tables_report import render_manifest
+
+    p = tmp_path / "m.yaml"
+    p.write_text("test: [/x]\ntable2: {percents: [1], repeats: {skyeye_10_seed1: {model: a.pt}}}\n")
+    with pytest.raises(mf.ManifestError, match=r"table2\.repeats\.skyeye_10_seed1: unknown row"):  # no 10 % column
+        mf.load_manifest(p)
+    p.write_text("test: [/x]\ntable2: {percents: [1], repeats: {skyeye_1_seedx: {model: a.pt}}}\n")
+    with pytest.raises(mf.ManifestError, match=r"skyeye_1_seedx: unknown row"):
+        mf.load_manifest(p)
+    p.write_text("test: [/x]\ntable2: {percents: [1], extra: 3}\n")
+    with pytest.raises(mf.ManifestError, match=r"table2: unknown key 'extra'"):
+        mf.load_manifest(p)
+    p.write_text("test: [/x]\ntable2: {percents: [1], repeats: {skyeye_1_seed1: {model: a.pt}, "
+                 "skyeye_noimpl_1_seed1: {model: b.pt}}}\n")
+    assert set(mf.load_manifest(p)["table2"]["repeats"]) == {"skyeye_1_seed1", "skyeye_noimpl_1_seed1"}
+
+    spec = {"model": "m.pt", "labels": "pseudo"}
+    t2 = {"percents": [1.0], "train": "towns 11-14", "runs": {"skyeye_1": spec, "skyeye_noimpl_1": spec},
+          "repeats": {"skyeye_1_seed1": spec, "skyeye_noimpl_1_seed1": spec}}
+    results = {
+        "command": "c", "machine": "x", "date": "d", "load_average_start": [0.5], "load_average_end": [0.6],
+        "every": 1, "manifest": {"test": ["/t"], "profile": "lite", "table1": {}, "table2": t2, "table3": {}},
+        "rows": {"table2.skyeye_1": {"spec": spec, "eval": _result(19.0, 1.0)},
+                 "table2.skyeye_noimpl_1": {"spec": spec, "eval": _result(16.0, 1.0)},
+                 "table2.skyeye_1_seed1": {"spec": spec, "eval": _result(18.0, 1.0)},
+                 "table2.skyeye_noimpl_1_seed1": {"spec": spec, "eval": _result(17.0, 1.0)}},
+    }
+    md = render_manifest(results)
+    assert "| SkyEye | 1 | 19.00 | 18.00 | 18.50 |" in md
+    assert "| SkyEye* (no implicit) | 1 | 16.00 | 17.00 | 16.50 |" in md
+    assert "1 %: seed 0 +3.00, seed 1 +1.00 (mean +2.00 pp)" in md
