@@ -53,8 +53,8 @@ table2:
                      command: "skyeye train /work/data/ex/train --stage explicit --labels gt --out RUN --steps 2830 --num-threads 2 --val /work/data/ex/val --val-every 200",
                      note: the session-2 4-town supervised reference}
     skyeye_noimpl_100: {model: /work/runs/table2_100pct/skyeye_noimpl/best.pt, labels: pseudo, percent: 100,
-                        steps: 2830, command: ROWS=skyeye_noimpl benchmarks/table2_fraction.sh 100 2830 200,
-                        note: the supervised reference's schedule}
+                        steps: 2830, command: "ROWS=skyeye_noimpl OUT=/work/runs/table2_100pct benchmarks/table2_fraction.sh 100 2830 200",
+                        note: "the supervised reference's schedule; session 5, 57.6 min"}
   repeats:  # the 1 % cells again with --seed 1 (12 other frames, head init, order): how much of a 1 % gap is noise
     skyeye_1_seed1: {model: /work/runs/table2_1pct_seed1/skyeye/best.pt, labels: pseudo, percent: 1, steps: 300,
                      command: "SEED=1 ROWS=\"skyeye skyeye_noimpl\" IMPLICIT=/work/runs/implicit_long/last.pt OUT=/work/runs/table2_1pct_seed1 benchmarks/table2_fraction.sh 1 300 50"}
