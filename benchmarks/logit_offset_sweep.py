@@ -31,6 +31,9 @@ TAUS = (0.0, 0.25, 0.5, 0.75, 1.0)
 def sweep(ckpt: Path, extract: Path, every: int = 1, taus=TAUS) -> dict:
     """``{"tau_label": {"miou", "per_class"}, ...}`` for label in pseudo / gt (where the extract has them)."""
     net, extra = load_checkpoint(ckpt)
+    if not extra.get("logit_adjusted"):
+        raise SystemExit(f"logit_offset_sweep.py: {ckpt}: not logit-adjusted (extra['logit_adjusted'] unset), so "
+                         "tau = 1 would not be the model as trained; give a finalised explicit-stage checkpoint")
     net.eval()
     log_w = torch.log(torch.tensor(BEV_CLASS_WEIGHTS, dtype=torch.float32))[:, None, None]  # (C, 1, 1)
     ex = Extract(extract)
@@ -67,6 +70,8 @@ def main() -> None:
     ap.add_argument("--every", type=int, default=1, help="every n-th frame with BEV GT")
     ap.add_argument("--threads", type=int, default=1)
     args = ap.parse_args()
+    if args.every < 1:
+        ap.error(f"--every {args.every}: expected >= 1")
     torch.set_num_threads(args.threads)
     res = sweep(args.ckpt, args.extract, args.every)
     for s in res["scores"].values():

@@ -91,7 +91,8 @@ def load_manifest(path: str | Path) -> dict:
 
     def is_repeat(name: str) -> bool:
         cell, sep, seed = name.rpartition("_seed")
-        return bool(sep) and cell in t2_names and seed.isdigit()
+        # seed N >= 1 in plain ASCII digits, no leading zero (seed 0 is the table's own cell; 01 would alias 1)
+        return bool(sep) and cell in t2_names and seed.isascii() and seed.isdigit() and seed[0] != "0"
     return {
         "path": str(path), "test": [str(t) for t in m["test"]], "profile": str(m.get("profile", "lite")),
         "table1": runs("table1", m.get("table1"), lambda n: n in TABLE1_KEYS),

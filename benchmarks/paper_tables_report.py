@@ -186,7 +186,7 @@ def _repeats_lines(results: dict, t2: dict) -> list[str]:
         got = [cells[cell].get(s) for s in seeds]
         vals = [g["miou"] for g in got if g]
         lines.append(f"| {labels.get(key, key)} | {p} | " + " | ".join(_cell(g) for g in got)
-                     + f" | {_f(sum(vals) / len(vals)) if vals else 'not run'} |")
+                     + f" | {_f(sum(vals) / len(vals)) if len(vals) > 1 else '-'} |")  # a mean of two seeds or more
     gains = []
     for p in t2["percents"]:
         per_seed = []

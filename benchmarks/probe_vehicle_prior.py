@@ -1,7 +1,8 @@
 """Probe (issue 21): could stixel depth be carried along a connected vehicle region to the near vehicle pixels
 that have none? For every 8-connected car / truck region of an FV label image, each column without a stixel gets
 ``1/z = a r_x + b r_y + c`` (a plane in ray space, exact for a planar face at any pitch) fitted to the stixel pixels
-of its 6 nearest stixel columns in the region (a constant if they span < 2 px; none beyond 2x their span). Scored
+of its 6 nearest stixel columns in the region (a constant if they span < 2 px; none farther from them than 2x their
+span, at least 8 px). Frames without FV labels or depth GT are skipped. Scored
 against depth GT on vehicle pixels within 10 m that have no stixel, beside the bottom-edge bound and the stixels.
 Labels and GT only, no network. Usage::
 
@@ -74,6 +75,8 @@ def probe(extract: str, every: int = 10, near_m: float = 10.0) -> dict:
     frames = ex.frames[::every]
     for f in frames:
         lab, gt, K = ex.fv_semantic(f.index), ex.depth_gt(f.index), ex.K_of(f.index)
+        if lab is None or gt is None:
+            continue
         geo = geometric_depth(lab, K, ex.T_base_cam)
         t0 = time.perf_counter()
         prior = extend_stixels(lab, geo, K)

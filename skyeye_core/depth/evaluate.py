@@ -80,6 +80,7 @@ def eval_depth(extract_dir: str | Path, out: str | Path | None = None, min_depth
     ex = Extract(extract_dir)
     rows, band_rows = [], [[] for _ in bands]
     class_rows: dict[tuple[int, str], list[dict]] = {}  # (FV class id, "all" / "near") -> per-image metrics
+    label_mismatch = 0  # frames whose fv_semantic/ is not the depth's size (left out of the per-class table)
     for f in ex.frames:
         gt = ex.depth_gt(f.index)
         if gt is None:
@@ -98,7 +99,9 @@ def eval_depth(extract_dir: str | Path, out: str | Path | None = None, min_depth
             if mb:
                 band_rows[k].append(mb)
         sem = ex.fv_semantic(f.index)
-        if sem is not None and sem.shape == gt.shape:
+        if sem is not None and sem.shape != gt.shape:
+            label_mismatch += 1
+        elif sem is not None:
             for c in np.unique(sem):
                 if c >= len(FV_CLASSES):
                     continue
@@ -134,6 +137,10 @@ def eval_depth(extract_dir: str | Path, out: str | Path | None = None, min_depth
                                for part in ("all", "near")}}
             for c, name in enumerate(FV_CLASSES) if (c, "all") in class_rows
         ]
+    if label_mismatch:
+        result["classes_frames_skipped"] = label_mismatch
+        log(f"eval-depth: {ex.root / 'fv_semantic'}: {label_mismatch} frames with labels of another size than "
+            "depth_gt/ are left out of the per-class table")
     src = ex.root / "depth_pred" / "_source.json"
     if src.is_file():
         result["prediction_source"] = json.loads(src.read_text())

@@ -146,15 +146,21 @@ def test_eval_per_class_known_answer(tmp_path):
         pred = gt.copy()
         pred[:, :8] *= 1.5
         write_depth_npy(ex.path("depth_pred", f.index), pred)
-    gt0 = ex.depth_gt(0)
+    car_gt = np.concatenate([ex.depth_gt(f.index)[:, :8].ravel() for f in ex.frames])
+    car_gt = car_gt[(car_gt > 1e-3) & (car_gt <= 80)]
     res = eval_depth(ex_dir, near_m=1e6, log=lambda *a: None)
     by = {c["class"]: c for c in res["classes"]}
     assert set(by) == {"car", "road"}
     assert by["car"]["all"]["abs_rel"] == pytest.approx(0.5, abs=3e-3)  # float16 storage
     assert by["car"]["all"]["a1"] == 0.0 and by["road"]["all"]["a1"] == 1.0
     assert by["road"]["all"]["abs_rel"] == pytest.approx(0.0, abs=2e-3)
-    valid_car = int(np.count_nonzero((gt0[:, :8] > 1e-3) & (gt0[:, :8] <= 80)))
-    assert by["car"]["near"]["pixels"] == 3 * valid_car  # near_m beyond every depth: near == all
+    assert by["car"]["all"]["pixels"] == car_gt.size
+    assert by["car"]["near"] == by["car"]["all"]  # near_m beyond every depth: near == all
+    near_m = float(np.median(car_gt))  # the near split is by GT depth (the prediction is 1.5x farther everywhere)
+    res = eval_depth(ex_dir, near_m=near_m, log=lambda *a: None)
+    near = {c["class"]: c["near"] for c in res["classes"]}
+    assert 0 < near["car"]["pixels"] == int(np.count_nonzero(car_gt <= near_m)) < car_gt.size
+    assert near["car"]["abs_rel"] == pytest.approx(0.5, abs=3e-3)
     res = eval_depth(ex_dir, near_m=1e-6, log=lambda *a: None)  # nothing that near
     assert all(c["near"]["pixels"] == 0 for c in res["classes"])
     assert "| car |" in (ex_dir / "depth_eval.md").read_text()

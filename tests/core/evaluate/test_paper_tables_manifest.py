@@ -95,6 +95,10 @@ def test_seed_repeats_are_checked_and_rendered_beside_their_cell(mf, tmp_path):
     p.write_text("test: [/x]\ntable2: {percents: [1], repeats: {skyeye_1_seedx: {model: a.pt}}}\n")
     with pytest.raises(mf.ManifestError, match=r"skyeye_1_seedx: unknown row"):
         mf.load_manifest(p)
+    for bad in ("skyeye_1_seed0", "skyeye_1_seed01", "skyeye_1_seed\u0663"):  # seed 0 is the cell; 01 aliases 1
+        p.write_text(f"test: [/x]\ntable2: {{percents: [1], repeats: {{{bad}: {{model: a.pt}}}}}}\n", encoding="utf-8")
+        with pytest.raises(mf.ManifestError, match="unknown row"):
+            mf.load_manifest(p)
     p.write_text("test: [/x]\ntable2: {percents: [1], extra: 3}\n")
     with pytest.raises(mf.ManifestError, match=r"table2: unknown key 'extra'"):
         mf.load_manifest(p)
