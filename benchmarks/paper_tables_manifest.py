@@ -130,6 +130,21 @@ def resolve_model(spec: str, work: Path) -> Path:
     return out
 
 
+def unfinished_run(model: Path) -> str | None:
+    """Why ``model`` is a still-running run's interim file, or None: a ``best.pt`` beside a ``last.pt`` that is
+    neither ``complete`` nor ``early_stopped`` belongs to a run in progress (or stopped before its end by a time
+    limit or a kill), so its score would not be the row's; the row shows "not run" until the run completes."""
+    last = model.parent / "last.pt"
+    if model.name != "best.pt" or not last.is_file():
+        return None
+    from skyeye_core.model.checkpoint import read_checkpoint
+
+    _, _, extra = read_checkpoint(last)
+    if extra.get("complete") or extra.get("early_stopped"):  # ran to its end, or stopped by its val curve
+        return None
+    return f"run unfinished (last.pt at step {extra.get('step', '?')} of {extra.get('total_steps', '?')})"
+
+
 def score(section: str, name: str, spec: dict, m: dict, work: Path, every: int, threads: int) -> dict | None:
     """The row's held-out result (``BevMetrics.result`` keys + ``model_sha256``), None if its model is absent."""
     import json
@@ -143,6 +158,10 @@ def score(section: str, name: str, spec: dict, m: dict, work: Path, every: int, 
     else:
         model = resolve_model(spec["model"], work)
         if not model.is_file():
+            return None
+        why = unfinished_run(model)
+        if why:
+            print(f"[{section}.{name}] {model}: {why}: not scored", flush=True)
             return None
         sha = sha256(model)
     cache = work / "evals" / f"{sha.replace(':', '_')[:24]}.json"  # one score per model file (rows may share one)

@@ -121,3 +121,29 @@ def test_seed_repeats_are_checked_and_rendered_beside_their_cell(mf, tmp_path):
     assert "| SkyEye | 1 | 19.00 | 18.00 | 18.50 |" in md
     assert "| SkyEye* (no implicit) | 1 | 16.00 | 17.00 | 16.50 |" in md
     assert "1 %: seed 0 +3.00, seed 1 +1.00 (mean +2.00 pp)" in md
+
+
+def test_an_unfinished_run_is_not_scored(mf, tmp_path):
+    """A best.pt beside a last.pt that is neither complete nor early-stopped is a run in progress: not scored."""
+    from dataclasses import replace
+
+    from skyeye_core.model.checkpoint import save_checkpoint
+    from skyeye_core.model.config import load_profile
+    from skyeye_core.model.skyeye import SkyEyeNet
+
+    cfg = load_profile("lite")
+    net = SkyEyeNet(replace(cfg, encoder=replace(cfg.encoder, backbone_weights=None)))
+    run = tmp_path / "run"
+    run.mkdir()
+    save_checkpoint(run / "best.pt", net, {"step": 600})
+    assert mf.unfinished_run(run / "best.pt") is None  # no last.pt beside it: a plain model file
+    save_checkpoint(run / "last.pt", net, {"step": 630, "total_steps": 1500, "complete": False})
+    assert "step 630 of 1500" in mf.unfinished_run(run / "best.pt")
+    assert mf.score("table3", "ipm", {"model": str(run / "best.pt")}, {"test": ["/t"], "profile": "lite"},
+                    tmp_path / "work", 1, 1) is None  # not scored (the test extract does not even exist)
+    save_checkpoint(run / "last.pt", net, {"step": 900, "total_steps": 1500, "complete": False,
+                                           "early_stopped": {"step": 900}})
+    assert mf.unfinished_run(run / "best.pt") is None
+    save_checkpoint(run / "last.pt", net, {"step": 1500, "total_steps": 1500, "complete": True})
+    assert mf.unfinished_run(run / "best.pt") is None
+    assert mf.unfinished_run(run / "last.pt") is None  # only best.pt is judged by its run's last.pt
