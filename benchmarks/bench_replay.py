@@ -35,6 +35,17 @@ sys.path.insert(0, str(REPO))
 RESULTS = REPO / "benchmarks" / "results"
 
 
+def cpu_model() -> str:
+    """The CPU's model name from /proc/cpuinfo ('unknown CPU' where there is none)."""
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return "unknown CPU"
+
+
 def load() -> float:
     return round(os.getloadavg()[0], 2)
 
@@ -140,13 +151,15 @@ def main() -> int:
     ap.add_argument("--threads", type=int, default=0, help="ONNX Runtime threads (0 = its default: 2 here)")
     ap.add_argument("--stage-frames", type=int, default=40)
     ap.add_argument("--skip-node", action="store_true")
+    ap.add_argument("--out", default=str(RESULTS / "replay.json"), help="JSON to write")
     args = ap.parse_args()
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     from skyeye_ros.replay import replay
 
     work = Path(tempfile.mkdtemp(prefix="bench_replay_"))
     bag = Path(args.bag)
-    doc: dict = {"machine": "2-core CPU dev box (shared)", "date": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()),
+    doc: dict = {"machine": f"{cpu_model()}, {os.cpu_count()} cores", "command": " ".join(sys.argv),
+                 "date": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()),
                  "bag": str(bag), "threads": args.threads, "cpu_count": os.cpu_count()}
     try:
         model, what = (Path(args.model), args.model) if args.model else lite_model(work)
@@ -182,8 +195,11 @@ def main() -> int:
             print("through_node:", json.dumps(doc["through_node"]), flush=True)
     finally:
         shutil.rmtree(work, ignore_errors=True)
-    (RESULTS / "replay.json").write_text(json.dumps(doc, indent=2) + "\n")
-    print(f"wrote {RESULTS / 'replay.json'}")
+    out = Path(args.out)
+    tmp = out.with_suffix(out.suffix + ".tmp")
+    tmp.write_text(json.dumps(doc, indent=2) + "\n")
+    tmp.replace(out)
+    print(f"wrote {out}")
     return 0
 
 
