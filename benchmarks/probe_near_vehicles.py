@@ -20,9 +20,11 @@ import numpy as np
 from skyeye_core.atomic import atomic_write_text
 from skyeye_core.classes import FV_CLASSES
 from skyeye_core.data.extract import Extract
+from skyeye_core.depth.config import LossConfig
 from skyeye_core.depth.geometric import bottom_edge_bound, geometric_depth
 
-EDGE_CLASSES = tuple(FV_CLASSES.index(c) for c in ("building", "person", "two_wheeler", "car", "truck"))
+# the classes the depth training puts under the bottom-edge hinge (one owner: the loss config)
+EDGE_CLASSES = tuple(FV_CLASSES.index(c) for c in LossConfig().edge_hinge_classes)
 
 
 def probe(extract: str, classes=("car", "truck"), every: int = 10, near_m: float = 10.0) -> dict:

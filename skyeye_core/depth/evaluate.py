@@ -40,6 +40,14 @@ def _pooled(rows: list[dict]) -> dict:
     return out
 
 
+def _band(rows: list[dict]) -> dict:
+    """``pixels`` and the pooled ``abs_rel`` / ``a1`` of per-image metric rows (only ``pixels`` = 0 when empty)."""
+    if not rows:
+        return {"pixels": 0}
+    pooled = _pooled(rows)
+    return {"pixels": sum(r["pixels"] for r in rows), "abs_rel": pooled["abs_rel"], "a1": pooled["a1"]}
+
+
 def markdown_table(result: dict) -> str:
     """The Markdown table of :func:`eval_depth`'s result."""
     names = ("abs_rel", "sq_rel", "rmse", "rmse_log", "a1", "a2", "a3")
@@ -122,19 +130,12 @@ def eval_depth(extract_dir: str | Path, out: str | Path | None = None, min_depth
         "median_scaling": False,
         "mean": {k: float(np.mean([r[k] for r in rows])) for k in METRIC_NAMES},
         "pooled": _pooled(rows),
-        "bands": [
-            {"min_m": lo, "max_m": hi, "pixels": sum(r["pixels"] for r in br),
-             **({k: _pooled(br)[k] for k in ("abs_rel", "a1")} if br else {})}
-            for (lo, hi), br in zip(bands, band_rows)
-        ],
+        "bands": [{"min_m": lo, "max_m": hi, **_band(br)} for (lo, hi), br in zip(bands, band_rows)],
     }
     if class_rows:
         result["near_m"] = float(near_m)
         result["classes"] = [
-            {"class": name, **{part: ({"pixels": sum(r["pixels"] for r in class_rows[(c, part)]),
-                                       **{k: _pooled(class_rows[(c, part)])[k] for k in ("abs_rel", "a1")}}
-                                      if (c, part) in class_rows else {"pixels": 0})
-                               for part in ("all", "near")}}
+            {"class": name, **{part: _band(class_rows.get((c, part), [])) for part in ("all", "near")}}
             for c, name in enumerate(FV_CLASSES) if (c, "all") in class_rows
         ]
     if label_mismatch:
