@@ -18,6 +18,8 @@ setup(
         (f"share/{PACKAGE}", ["package.xml"]),
         (f"share/{PACKAGE}/launch", glob("launch/*.launch.py") + glob("launch/*.rviz")),
         (f"share/{PACKAGE}/msg_configs", glob("msg_configs/*.yaml")),
+        # the node's default model (skyeye_ros.shipped) and its fp32 original, with their entries
+        (f"share/{PACKAGE}/models", ["models/skyeye_lite_int8.onnx", "models/skyeye_lite.onnx", "models/README.md"]),
     ],
     install_requires=[
         "setuptools",

@@ -1,7 +1,8 @@
 """Launch the skyeye_bev node (apt ROS 2 Jazzy; the PyPI wheels have no launch, see docs/node.md).
 
-    ros2 launch skyeye_ros skyeye_bev.launch.py model:=/path/model.onnx \
-        image:=/camera/image_raw camera_info:=/camera/camera_info
+    ros2 launch skyeye_ros skyeye_bev.launch.py image:=/camera/image_raw camera_info:=/camera/camera_info
+    # another model than the shipped int8 one (share/skyeye_ros/models/skyeye_lite_int8.onnx)
+    ros2 launch skyeye_ros skyeye_bev.launch.py model:=/path/model.onnx
 
     # with the fused odom-frame map and RViz (launch/skyeye_bev.rviz, Fixed Frame odom)
     ros2 launch skyeye_ros skyeye_bev.launch.py model:=/path/model.onnx fuse:=true odom:=/odom rviz:=true
@@ -23,7 +24,8 @@ def generate_launch_description():
     params_file = os.path.join(share, "msg_configs", "skyeye_bev.yaml")
     rviz_config = os.path.join(share, "launch", "skyeye_bev.rviz")
     args = [
-        DeclareLaunchArgument("model", description="exported SkyEye .onnx file"),
+        DeclareLaunchArgument("model", default_value="",
+                              description="exported SkyEye .onnx file (empty = the shipped skyeye_lite_int8.onnx)"),
         DeclareLaunchArgument("params_file", default_value=params_file, description="node parameter file"),
         DeclareLaunchArgument("image", default_value="/camera/image_raw", description="camera image topic"),
         DeclareLaunchArgument("camera_info", default_value="/camera/camera_info", description="CameraInfo topic"),

@@ -3,7 +3,7 @@
 # Values are read once in on_configure (deactivate -> cleanup -> configure -> activate to apply changes).
 skyeye_bev:
   ros__parameters:
-    model: ""                        # exported SkyEye .onnx (required); its metadata sets grid, classes, input size
+    model: ""                        # exported SkyEye .onnx; its metadata sets grid, classes, input size; "" = shipped int8
     autostart: true                  # configure + activate at start-up
     image_transport: raw             # raw: sensor_msgs/Image on 'image'; compressed: CompressedImage on 'image/compressed'
     intrinsics_source: camera_info   # camera_info | parameters (fx, fy, cx, cy below)

@@ -20,13 +20,15 @@ import numpy as np
 from skyeye_core.classes import BEV_CLASSES, FV_CLASSES, IGNORE_ID
 from skyeye_core.errors import InputError
 
+from .shipped import DEFAULT_MODEL, REPO_MODELS
+
 __all__ = ["demo", "demo_train", "class_histograms", "show_bag", "REPO_ROOT", "SAMPLE_BAG", "CONTACT_SHEET", "SHIPPED_MODEL",
            "DEMO_OUT"]
 
 REPO_ROOT = Path(__file__).resolve().parents[1]
 SAMPLE_BAG = REPO_ROOT / "bags" / "sample_drive"
 CONTACT_SHEET = REPO_ROOT / "bags" / "sample_drive_contact_sheet.png"
-SHIPPED_MODEL = REPO_ROOT / "models" / "skyeye_lite_int8.onnx"  # the int8 of skyeye_lite.onnx (models/README.md)
+SHIPPED_MODEL = REPO_MODELS / DEFAULT_MODEL  # the int8 of skyeye_lite.onnx (models/README.md)
 DEMO_OUT = REPO_ROOT / "runs" / "demo"
 
 

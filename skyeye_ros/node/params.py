@@ -16,6 +16,8 @@ from typing import Any
 
 from skyeye_core.errors import InputError
 
+from ..shipped import DEFAULT_MODEL, model_dirs, shipped_model
+
 __all__ = ["ParamSpec", "PARAM_SPECS", "NodeParams", "validate_parameter", "params_from_values", "declare_parameters"]
 
 _HALF_PI = math.pi / 2
@@ -37,7 +39,8 @@ class ParamSpec:
 
 
 PARAM_SPECS: tuple[ParamSpec, ...] = (
-    ParamSpec("model", "", "Path to the exported SkyEye .onnx file (required; its metadata sets grid, classes, input size)."),
+    ParamSpec("model", "", "Path to the exported SkyEye .onnx file (its metadata sets grid, classes, input size); "
+              "empty = the shipped int8 model (models/skyeye_lite_int8.onnx)."),
     ParamSpec("autostart", True, "Configure and activate the lifecycle node at start-up.", read_only=True),
     ParamSpec("image_transport", "raw", "Input: 'raw' subscribes sensor_msgs/Image on 'image', 'compressed' "
               "sensor_msgs/CompressedImage on 'image/compressed'.", choices=("raw", "compressed")),
@@ -168,15 +171,21 @@ def params_from_values(values: dict[str, Any]) -> NodeParams:
         reason = validate_parameter(spec.name, values[spec.name])
         if reason:
             raise InputError(reason)
-    if not values["model"]:
-        raise InputError("parameter 'model' is required: the path of an exported SkyEye .onnx file")
+    model = values["model"]
+    if not model:
+        found = shipped_model()
+        if found is None:
+            where = ", ".join(str(d) for d in model_dirs())
+            raise InputError(f"parameter 'model' is empty and no shipped {DEFAULT_MODEL} was found (looked in {where}): "
+                             "pass -p model:=/path/to/model.onnx")
+        model = str(found)
     if values["intrinsics_source"] == "parameters" and not (values["fx"] > 0 and values["fy"] > 0):
         raise InputError(
             f"intrinsics_source is 'parameters' but fx={values['fx']}, fy={values['fy']}: both must be > 0"
         )
     if values["fuse"] and not values["odom_topic"]:
         raise InputError("parameter 'odom_topic' is empty but fuse is true: name the nav_msgs/Odometry topic")
-    kw = dict(values)
+    kw = dict(values, model=model)
     for name in ("camera_to_grid_frame_xyz", "camera_to_grid_frame_rpy"):
         kw[name] = tuple(float(v) for v in values[name])
     kw["class_costs"] = tuple(int(v) for v in values["class_costs"])

@@ -166,9 +166,30 @@ def test_bad_parameter_values_are_named(name, value, words):
         params_from_values(defaults(**{name: value}))
 
 
-def test_model_is_required_and_parameter_intrinsics_need_focal_lengths():
-    with pytest.raises(InputError, match="'model' is required"):
+def test_empty_model_means_the_shipped_int8_file_and_its_absence_is_named(tmp_path, monkeypatch):
+    from skyeye_ros import shipped
+
+    shipped_file = tmp_path / "pkg" / "models" / shipped.DEFAULT_MODEL
+    shipped_file.parent.mkdir(parents=True)
+    shipped_file.write_bytes(b"onnx")
+    monkeypatch.setattr(shipped, "REPO_MODELS", tmp_path / "checkout_without_models")
+    monkeypatch.setenv("AMENT_PREFIX_PATH", str(tmp_path / "elsewhere"))
+    monkeypatch.setattr(shipped.sys, "prefix", str(tmp_path / "venv"))
+    with pytest.raises(InputError, match=r"'model' is empty and no shipped skyeye_lite_int8.onnx .*checkout_without"):
         params_from_values(defaults(model=""))
+    # installed: share/skyeye_ros/models under an AMENT_PREFIX_PATH entry
+    install = tmp_path / "install"
+    (install / "share" / "skyeye_ros" / "models").mkdir(parents=True)
+    (install / "share" / "skyeye_ros" / "models" / shipped.DEFAULT_MODEL).write_bytes(b"onnx")
+    monkeypatch.setenv("AMENT_PREFIX_PATH", f"{tmp_path / 'elsewhere'}:{install}")
+    assert params_from_values(defaults(model="")).model == str(install / "share/skyeye_ros/models" / shipped.DEFAULT_MODEL)
+    # the checkout comes first; an explicit path is kept as given
+    monkeypatch.setattr(shipped, "REPO_MODELS", shipped_file.parent)
+    assert params_from_values(defaults(model="")).model == str(shipped_file)
+    assert params_from_values(defaults(model="mine.onnx")).model == "mine.onnx"
+
+
+def test_parameter_intrinsics_need_focal_lengths():
     with pytest.raises(InputError, match="fx"):
         params_from_values(defaults(intrinsics_source="parameters"))
     p = params_from_values(defaults(intrinsics_source="parameters", fx=500.0, fy=500.0, cx=320.0, cy=240.0))
