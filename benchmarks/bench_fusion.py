@@ -144,6 +144,42 @@ def time_map(lm, frames, rss_box: dict):
     return upd, view, cells
 
 
+def breakdown(grid, cfg, frames) -> dict:
+    """CPU ms per frame of the parts of ``LocalMap.update`` on a fresh map over the same frames: the resampling
+    into map cells (``RollingWindow.sample_frame``), the evidence update (``LocalMap._fuse``) and the rest
+    (input checks, LUTs, re-centring), each timed by wrapping the method on the instance."""
+    from skyeye_core.fusion import LocalMap
+
+    lm = LocalMap(grid, cfg)
+    spent = {"sample_frame": 0.0, "fuse": 0.0}
+
+    def timed(name, fn):
+        def wrapper(*a, **kw):
+            c0 = time.process_time()
+            try:
+                return fn(*a, **kw)
+            finally:
+                spent[name] += time.process_time() - c0
+        return wrapper
+
+    lm.window.sample_frame = timed("sample_frame", lm.window.sample_frame)
+    lm._fuse = timed("fuse", lm._fuse)
+    rows: dict = {"sample_frame": [], "fuse": [], "rest": []}
+    scene_prev = None
+    for scene, pred, conf, T_pred, h in frames:
+        if scene != scene_prev:
+            lm.reset()
+            scene_prev = scene
+        spent["sample_frame"] = spent["fuse"] = 0.0
+        c0 = time.process_time()
+        lm.update(pred, conf, T_pred, h)
+        total = time.process_time() - c0
+        rows["sample_frame"].append(spent["sample_frame"] * 1e3)
+        rows["fuse"].append(spent["fuse"] * 1e3)
+        rows["rest"].append((total - spent["sample_frame"] - spent["fuse"]) * 1e3)
+    return {k: pct(v) for k, v in rows.items()}
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--extract", default="/work/data/ex/test", help="extract directory (held-out test split)")
@@ -205,6 +241,7 @@ def main(argv=None) -> int:
     upd, view, cells = time_map(lm, frames, rss_box)
     rss1 = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
     rss_warm = rss_box.get("warm")
+    parts = breakdown(grid, cfg, frames)
     doc = {
         "date": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
         "machine": "2-core CPU dev box", "python": platform.python_version(),
@@ -218,7 +255,8 @@ def main(argv=None) -> int:
         "map_cells": lm.window.n, "map_cell_m": lm.window.cell_m,
         "quality": quality,
         "speed_one_core": {"update_cpu_ms": pct(upd), "view_cpu_ms": pct(view),
-                           "frame_cpu_ms": pct(np.add(upd, view)), "cells_per_frame": pct(cells), "frames": len(upd)},
+                           "frame_cpu_ms": pct(np.add(upd, view)), "cells_per_frame": pct(cells), "frames": len(upd),
+                           "update_parts_cpu_ms": parts},
         "memory": {"map_bytes_start": nbytes0, "map_bytes_end": lm.nbytes,
                    "rss_growth_kb_over_timed_run": int(rss1 - rss0),
                    "rss_growth_kb_after_frame_20": int(rss1 - rss_warm) if rss_warm is not None else None},
@@ -239,6 +277,7 @@ def main(argv=None) -> int:
           f"{lm.nbytes / 1e6:.1f} MB; load {doc['load_avg_start']} -> {doc['load_avg_end']}; wrote {out}")
     sp = doc["speed_one_core"]["frame_cpu_ms"]
     print(f"frame (update + view) p50 {sp['p50']} ms, p95 {sp['p95']} ms on CPU {doc['cpu_affinity']}")
+    print("update parts p50: " + ", ".join(f"{k} {v['p50']} ms" for k, v in parts.items()))
     return 0
 
 
