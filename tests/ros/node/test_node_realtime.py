@@ -23,8 +23,11 @@ K_TEST = make_K(40.0, 40.0, 31.5, 15.5)
 BASE_SEC = 1000
 
 
-@pytest.mark.parametrize(("RATE_HZ", "NUM_FRAMES", "target_ms"), [(30.0, 90, 100.0), (10.0, 40, 150.0)],
-                         ids=["30hz_100ms", "10hz_150ms"])
+# The model is at least 3 camera periods long: its run time is calibrated once, and a VM's speed was seen to change
+# by 1.5x within minutes (benchmarks/RESULTS.md, "Issue 19 on idle cores"), which took a 1.5-period model below one
+# period on a clean-clone run (no busy drop at all).
+@pytest.mark.parametrize(("RATE_HZ", "NUM_FRAMES", "target_ms"), [(30.0, 90, 100.0), (10.0, 40, 300.0)],
+                         ids=["30hz_100ms", "10hz_300ms"])
 def test_a_camera_faster_than_the_model_gives_bounded_lag_and_counts_dropped_frames(ros, tmp_path, RATE_HZ,
                                                                                     NUM_FRAMES, target_ms):
     model, model_ms = make_slow_model(tmp_path / "slow.onnx", target_ms=target_ms)
