@@ -154,6 +154,7 @@ def main() -> int:
     ap.add_argument("--out", default=str(RESULTS / "replay.json"), help="JSON to write")
     args = ap.parse_args()
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    from skyeye_core.atomic import atomic_write_json
     from skyeye_ros.replay import replay
 
     work = Path(tempfile.mkdtemp(prefix="bench_replay_"))
@@ -195,11 +196,8 @@ def main() -> int:
             print("through_node:", json.dumps(doc["through_node"]), flush=True)
     finally:
         shutil.rmtree(work, ignore_errors=True)
-    out = Path(args.out)
-    tmp = out.with_suffix(out.suffix + ".tmp")
-    tmp.write_text(json.dumps(doc, indent=2) + "\n")
-    tmp.replace(out)
-    print(f"wrote {out}")
+    atomic_write_json(args.out, doc, indent=2)
+    print(f"wrote {args.out}")
     return 0
 
 

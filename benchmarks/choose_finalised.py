@@ -39,11 +39,11 @@ def main() -> None:
     raw, fin = args.out / "raw.pt", args.out / "finalised.pt"
     shutil.copy(args.run / "best.pt", raw)
     shutil.copy(args.run / "best.pt", fin)
-    finalise_run(fin, list(args.train), "explicit")
-    res: dict = {"run": str(args.run), "train": list(args.train), "val": list(args.val)}
+    finalise_run(fin, args.train, "explicit")
+    res: dict = {"run": str(args.run), "train": args.train, "val": args.val}
     for name, path in (("raw", raw), ("finalised", fin)):
         net, extra = load_checkpoint(path)
-        r = ValSet(list(args.val), "pseudo", args.frames, net.cfg.grid).run(net)
+        r = ValSet(args.val, "pseudo", args.frames, net.cfg.grid).run(net)
         res[name] = {"step": extra.get("step"), "miou_pseudo": r["miou"], "miou_gt": r.get("miou_gt"),
                      "per_class_gt": r.get("per_class_gt"), "frames": r["frames"]}
         print(name, json.dumps(res[name]), flush=True)
