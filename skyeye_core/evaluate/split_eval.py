@@ -20,7 +20,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from ..errors import InputError
-from ..geometry import GridSpec, level_image, levelling_angles_deg, levelling_rotation
+from ..geometry import LITE_GRID, GridSpec, level_image, levelling_angles_deg, levelling_rotation
 from ..labels import REDUCTION_RULE, gt_reduction
 from .bev_metrics import BevMetrics, table1_markdown
 from .ipm import ipm_bev
@@ -29,9 +29,34 @@ from .predictors import load_predictor
 if TYPE_CHECKING:
     from ..data.extract import Extract
 
-__all__ = ["evaluate", "BASELINES", "gt_frames"]
+__all__ = ["evaluate", "BASELINES", "DISTANCE_BANDS_M", "gt_frames", "band_masks"]
 
 BASELINES = ("ipm",)
+DISTANCE_BANDS_M = (0.0, 10.0, 20.0, 35.0, float("inf"))  # forward distance z of a cell's centre, metres
+
+
+def band_masks(grid: GridSpec, edges_m: tuple[float, ...] = DISTANCE_BANDS_M) -> dict[str, np.ndarray]:
+    """Cells of the BEV grid by forward distance: ``{"0-10": (Z, X) bool, ...}`` (the last band open-ended, "35+").
+
+    A cell belongs to band ``[a, b)`` when the forward distance of its centre, ``z_min + (j + 0.5) * bev_cell_m`` for
+    row j, lies in it; every cell is in exactly one band.
+    """
+    nz, nx = grid.bev_shape_zx
+    z_m = grid.z_min_m + (np.arange(nz) + 0.5) * grid.bev_cell_m
+    out = {}
+    for a, b in zip(edges_m[:-1], edges_m[1:]):
+        name = f"{a:g}-{b:g}" if np.isfinite(b) else f"{a:g}+"
+        out[name] = np.broadcast_to(((z_m >= a) & (z_m < b))[:, None], (nz, nx))
+    return out
+
+
+def _band_summary(bands: dict[str, BevMetrics]) -> dict:
+    """``{band: {"miou", "per_class", "cells"}}`` of per-band accumulators (no confusion: the total has it)."""
+    out = {}
+    for name, m in bands.items():
+        r = m.result()
+        out[name] = {"miou": r["miou"], "per_class": r["per_class"], "cells": r["cells"]}
+    return out
 
 
 def gt_frames(ex: Extract, command: str = "skyeye evaluate") -> list[int]:
@@ -68,7 +93,9 @@ def evaluate(model: Any, extract_dirs: str | Path | Extract | Iterable[str | Pat
         ``{"model": {"name", "path", "profile", "image_wh", "grid"} | None, "metrics": BevMetrics.result() | None,
         "baselines": {"ipm": result}, "extracts": [{"dir", "frames", "image_wh", "metrics", "baselines"}],
         "frames", "wall_s", "seconds_per_frame", "table_md", "gt_rule"}``; each extract's entry also has
-        ``"gt_reduction"`` (GT cells per scored cell along each axis, 1 = none).
+        ``"gt_reduction"`` (GT cells per scored cell along each axis, 1 = none). ``"by_distance"`` gives the same
+        metric per forward-distance band of :data:`DISTANCE_BANDS_M` (``{"model": {band: {"miou", "per_class",
+        "cells"}}, "ipm": ...}``, over all extracts), to show where in range a model loses.
     Raises:
         InputError: a missing extract or bev_gt/, a missing or damaged frame file, a GT grid that is neither the
             scored grid nor an exact integer refinement of it, an unknown baseline.
@@ -104,6 +131,8 @@ def evaluate(model: Any, extract_dirs: str | Path | Extract | Iterable[str | Pat
                   file=sys.stderr)
     total = BevMetrics()
     total_ipm = BevMetrics()
+    by_band = {k: BevMetrics() for k in band_masks(LITE_GRID)}  # band names do not depend on the grid
+    by_band_ipm = {k: BevMetrics() for k in by_band}
     per_extract = []
     n_all = sum(len(f) for _, f in plans)
     from ..progress import progress as progress_bar
@@ -114,6 +143,7 @@ def evaluate(model: Any, extract_dirs: str | Path | Extract | Iterable[str | Pat
     try:
         for (ex, frames), red, R_level in zip(plans, reducers, levelling):
             m, m_ipm = BevMetrics(), BevMetrics()
+            bands = band_masks(red.model_grid)
             for i in frames:
                 gt = red(ex.bev_gt(i))
                 K = ex.K_of(i)
@@ -125,10 +155,14 @@ def evaluate(model: Any, extract_dirs: str | Path | Extract | Iterable[str | Pat
                     if p.shape != gt.shape:
                         raise InputError(f"{command}: model output {p.shape} differs from {ex.path('bev_gt', i)} {gt.shape}")
                     m.update(p, gt)
+                    for k, mask in bands.items():
+                        by_band[k].update(p, gt, mask)
                 if baseline == "ipm":
                     fv = ex.fv_semantic(i)
                     b = np.full(gt.shape, 255, np.uint8) if fv is None else ipm_bev(fv, K, ex.T_base_cam, red.model_grid)
                     m_ipm.update(b, gt)
+                    for k, mask in bands.items():
+                        by_band_ipm[k].update(b, gt, mask)
                 bar.update(1)
             total.merge(m)
             total_ipm.merge(m_ipm)
@@ -154,6 +188,8 @@ def evaluate(model: Any, extract_dirs: str | Path | Extract | Iterable[str | Pat
         "wall_s": round(wall, 3),
         "seconds_per_frame": round(t_model / n_all, 4) if (pred is not None and n_all) else None,
         "gt_rule": REDUCTION_RULE,
+        "by_distance": {k: v for k, v in (("model", _band_summary(by_band) if pred is not None else None),
+                                           ("ipm", _band_summary(by_band_ipm) if baseline else None)) if v},
     }
     rows = {}
     if baseline == "ipm":

@@ -52,6 +52,8 @@ def run(args) -> int:
               for n, p in r["present"].items() if not p]
     if absent:
         print(f"absent from the GT of these frames: {', '.join(sorted(set(absent)))}")
+    for who, bands in res.get("by_distance", {}).items():
+        print(f"mIoU by forward distance, {who}: " + ", ".join(f"{k} m {v['miou']:.2f}" for k, v in bands.items()))
     print(f"{res['frames']} frames in {res['wall_s']:.1f} s")
     if args.json:
         atomic_write_json(args.json, res)

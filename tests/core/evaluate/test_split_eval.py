@@ -120,7 +120,9 @@ def test_cli_baseline_only_writes_json_and_markdown(tiny, tmp_path, capsys):
     res = json.loads(js.read_text())
     assert res["baselines"]["ipm"]["miou_present"] == pytest.approx(100.0, abs=1e-3)
     assert md.read_text().startswith("| Method | GT? |")
-    assert "absent from the GT" in capsys.readouterr().out
+    out = capsys.readouterr().out
+    assert "absent from the GT" in out
+    assert "mIoU by forward distance, ipm: 0-10 m " in out and "model" not in res["by_distance"]
 
 
 def test_cli_missing_model_file_is_one_line_error(tiny, tmp_path, capsys):
@@ -262,3 +264,29 @@ def test_pitched_camera_images_are_levelled_so_a_level_camera_model_matches_the_
         assert levelled["metrics"]["per_class"][c] > 90.0, c
     assert ideal["metrics"]["miou_present"] > 80.0
     assert levelled["metrics"]["miou_present"] > raw["metrics"]["miou_present"] + 15.0
+
+
+def test_distance_bands_split_the_cells_by_the_forward_distance_of_their_centres():
+    from skyeye_core.evaluate.split_eval import band_masks
+
+    # GRID: z_min -0.25 m, 0.5 m cells: row j's centre at 0.5 j m; rows 0-19 < 10 m, 20-39 in [10, 20), 40 in [20, 35)
+    b = band_masks(GRID)
+    assert list(b) == ["0-10", "10-20", "20-35", "35+"]
+    assert [int(m[:, 0].sum()) for m in b.values()] == [20, 20, 1, 0]
+    assert b["0-10"][19].all() and not b["0-10"][20].any() and b["10-20"][20].all()
+    assert sum(m.astype(int) for m in b.values()).min() == 1  # every cell in exactly one band
+
+
+def test_a_model_right_only_near_scores_100_near_and_misses_beyond(tiny):
+    class NearOnly(EchoGT):
+        def predict(self, image_rgb, K):
+            p = super().predict(image_rgb, K).copy()
+            p[20:] = 255  # no prediction from 10 m on
+            return p
+
+    res = evaluate(NearOnly(tiny, GRID), [tiny], baseline="ipm")
+    near, mid = res["by_distance"]["model"]["0-10"], res["by_distance"]["model"]["10-20"]
+    assert near["cells"] > 0 and mid["cells"] > 0
+    assert near["per_class"]["road"] == pytest.approx(100.0) and mid["per_class"]["road"] == 0.0
+    assert near["cells"] + mid["cells"] + res["by_distance"]["model"]["20-35"]["cells"] == res["metrics"]["cells"]
+    assert res["by_distance"]["ipm"]["10-20"]["per_class"]["road"] == pytest.approx(100.0)
