@@ -10,8 +10,9 @@ table1:
   ipm:
     baseline: ipm
     command: skyeye evaluate models/skyeye_lite.onnx /work/data/ex/test --baseline ipm
-  supervised:
-    model: models/supervised_lite.onnx
+  supervised:  # the same towns and budget as the shipped SkyEye row; models/supervised_lite.onnx is now the 18-town
+               # continuation (34.12 held-out, models/README.md), which has no SkyEye row of the same budget to pair with
+    model: "git:d5c8114:models/supervised_lite.onnx"
     labels: gt
     train: town seeds 11-14, 16-19, 24, 25 (3 000 frames)
     samples: 19320

@@ -161,17 +161,25 @@ class BevHeadConfig:
         kernel_size: kernel of the logit conv of the linear head (paper 1).
         decoder: widths of the decoder stages (height folded into channels, 3x3 convs, x2 bilinear
             upsampling between stages); empty = the paper's mean-over-height linear head.
+        context: widths of the decoder's BEV context levels below voxel resolution (each a stride-2 3x3 conv,
+            merged back coarse-to-fine by bilinear upsampling, a 1x1 projection, a sum and a 3x3 conv: a small
+            U-Net in BEV whose receptive field spans the grid); empty = none. Needs a decoder.
     """
 
     num_classes: int = 8
     kernel_size: int = 1
     decoder: tuple[int, ...] = ()
+    context: tuple[int, ...] = ()
 
     def __post_init__(self) -> None:
         if self.kernel_size % 2 != 1:
             raise ValueError("bev_head.kernel_size must be odd")
         if any(c <= 0 for c in self.decoder):
             raise ValueError("bev_head.decoder must list positive widths")
+        if any(c <= 0 for c in self.context):
+            raise ValueError("bev_head.context must list positive widths")
+        if self.context and not self.decoder:
+            raise ValueError("bev_head.context needs a decoder (the linear head has no BEV feature map to refine)")
 
 
 @dataclass(frozen=True)

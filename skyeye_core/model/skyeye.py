@@ -86,7 +86,8 @@ class SkyEyeNet(nn.Module):
         self.refine = VoxelRefine(self.encoder.out_channels, lc.conv3d_channels)
         vc = lc.voxel_channels_for(self.encoder.out_channels)
         self.fv_head = FvHead(cfg.grid, vc, cfg.fv_head.num_classes, cfg.fv_depth_samples)
-        self.bev_head = BevHead(cfg.grid, vc, cfg.bev_head.num_classes, cfg.bev_head.kernel_size, cfg.bev_head.decoder)
+        self.bev_head = BevHead(cfg.grid, vc, cfg.bev_head.num_classes, cfg.bev_head.kernel_size, cfg.bev_head.decoder,
+                                cfg.bev_head.context)
 
     @staticmethod
     def feature_intrinsics(K: torch.Tensor, image_hw: tuple[int, int], feat_hw: tuple[int, int]) -> torch.Tensor:

@@ -151,3 +151,61 @@ def test_decoder_sees_height_not_only_its_mean():
         assert not torch.allclose(head(a), head(b))
     with pytest.raises(ValueError, match="does not divide the grid's bev_subdiv 4"):
         BevHead(GRID, 2, decoder=(4, 4, 4, 4))
+
+
+# ---- BEV context (a small U-Net below voxel resolution) -------------------------------------------
+
+def _with_context(seed: int = 0) -> tuple[BevHead, BevHead]:
+    """A decoder head and the same head with two context levels, sharing every common weight."""
+    torch.manual_seed(seed)
+    plain = BevHead(GRID, 2, num_classes=3, decoder=(4, 2)).eval()
+    ctx = BevHead(GRID, 2, num_classes=3, decoder=(4, 2), context=(6, 8)).eval()
+    missing = ctx.load_state_dict(plain.state_dict(), strict=False).missing_keys
+    assert missing and all(k.split(".")[0] in ("down", "lateral", "merge") for k in missing)
+    return plain, ctx
+
+
+def test_context_starts_as_the_identity():
+    plain, ctx = _with_context()
+    V = torch.randn(2, 2, GRID.num_z, GRID.num_y, GRID.num_x)
+    with torch.no_grad():
+        assert torch.allclose(plain(V), ctx(V), atol=1e-6)
+
+
+def test_context_reaches_cells_the_plain_decoder_cannot():
+    """One voxel at (z 1, x 1): the plain decoder (a 3x3 conv at voxel and one at half-voxel cells: a reach of about
+    two voxels) leaves a cell 7 voxels away in z and 9 in x exactly where an empty volume puts it; the context levels
+    (cells of 2 and 4 voxels) move it."""
+    plain, ctx = _with_context(1)
+    with torch.no_grad():
+        for m in ctx.merge:
+            m[1].weight.fill_(1.0)
+    empty = torch.zeros(1, 2, GRID.num_z, GRID.num_y, GRID.num_x)
+    one = empty.clone()
+    one[0, :, 1, 1, 1] = 50.0
+    s = GRID.bev_subdiv
+    far = (slice(None), slice(None), 8 * s + 1, 10 * s + 1)
+    with torch.no_grad():
+        assert torch.equal(plain(one)[far], plain(empty)[far])
+        assert (ctx(one)[far] - ctx(empty)[far]).abs().max() > 1e-3
+        assert ctx(one).shape == plain(one).shape == (1, 3, *GRID.bev_shape_zx)
+
+
+def test_context_exports_to_onnx_with_the_same_numbers(tmp_path):
+    ort = pytest.importorskip("onnxruntime")
+    _, ctx = _with_context(2)
+    with torch.no_grad():
+        for m in ctx.merge:
+            m[1].weight.fill_(0.5)
+    V = torch.randn(1, 2, GRID.num_z, GRID.num_y, GRID.num_x)
+    path = tmp_path / "head.onnx"
+    torch.onnx.export(ctx, (V,), str(path), input_names=["V"], output_names=["logits"], opset_version=17,
+                      dynamo=False)
+    got = ort.InferenceSession(str(path), providers=["CPUExecutionProvider"]).run(None, {"V": V.numpy()})[0]
+    with torch.no_grad():
+        np.testing.assert_allclose(got, ctx(V).numpy(), atol=1e-4)
+
+
+def test_context_needs_a_decoder():
+    with pytest.raises(ValueError, match="context needs a decoder"):
+        BevHead(GRID, 2, context=(4,))
