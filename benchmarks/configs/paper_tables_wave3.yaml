@@ -47,9 +47,9 @@ table2:
                        steps: 1500, command: benchmarks/table2_fraction.sh 10 1500 150}
     supervised_10: {model: /work/runs/table2_10pct/supervised/best.pt, labels: gt, percent: 10, steps: 1500,
                     command: benchmarks/table2_fraction.sh 10 1500 150}
-    skyeye_100: {model: "git:544cdbc:models/skyeye_lite.onnx", labels: pseudo, percent: 100, steps: 2830,
-                 command: benchmarks/train_lite_wave3.sh,
-                 note: "the session-2 4-town SkyEye model: its implicit stage was the 300-step one; explicit 1 800 + 1 030 steps, both phases stopped by hand on the val curve"}
+    skyeye_100: {model: /work/runs/table2_100pct/skyeye/best.pt, labels: pseudo, percent: 100, steps: 2830,
+                 command: "ROWS=skyeye OUT=/work/runs/table2_100pct benchmarks/table2_fraction.sh 100 2830 200",
+                 note: "the supervised reference's schedule from the implicit_long init, as the other rows; session 7 (the session-2 4-town model, git:544cdbc:models/skyeye_lite.onnx, made on another schedule, scored 30.09)"}
     supervised_100: {model: "git:d45d30b:models/supervised_lite.onnx", labels: gt, percent: 100, steps: 2830,
                      command: "skyeye train /work/data/ex/train --stage explicit --labels gt --out RUN --steps 2830 --num-threads 2 --val /work/data/ex/val --val-every 200",
                      note: the session-2 4-town supervised reference}
