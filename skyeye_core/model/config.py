@@ -83,6 +83,10 @@ class EncoderConfig:
             0.485/0.456/0.406, std 0.229/0.224/0.225: torchvision's weights) or ``tf_lite`` (mean 127/255, std
             128/255: what Google's EfficientNet-Lite checkpoints were trained with). With ``imagenet`` on Lite0
             weights the stem sees its input ~2.2x too large; train-mode BatchNorm after the stem absorbs most of it.
+        lift_stride_v: row stride of the lifted map and of the depth distribution: 8 (the stride-8 map) or 4 (rows at
+            stride 4, columns still at 8: the stride-4 tap, averaged over column pairs, refines both through a 1x1
+            lateral and a separable conv). The ground beyond 35 m spans half a stride-8 row of a 704x192 image, while
+            a stride-8 column is about one 1.19 m voxel wide there, so the rows are where range resolution is lost.
     """
 
     backbone: str = "efficientnet_b3"
@@ -92,9 +96,12 @@ class EncoderConfig:
     out_channels: int = 128
     use_dpc: bool = True
     input_norm: str = "imagenet"
+    lift_stride_v: int = 8
 
     def __post_init__(self) -> None:
         _check_choice("encoder", "backbone", self.backbone, tuple(BACKBONES))
+        if self.lift_stride_v not in (4, 8):
+            raise ValueError(f"encoder.lift_stride_v={self.lift_stride_v}: expected 8 or 4")
         _check_choice("encoder", "input_norm", self.input_norm, tuple(INPUT_NORMS))
         if isinstance(self.backbone_weights, str) and self.backbone_weights.lower() in ("none", ""):
             object.__setattr__(self, "backbone_weights", None)

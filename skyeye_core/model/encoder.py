@@ -20,13 +20,14 @@ from __future__ import annotations
 from pathlib import Path
 
 import torch
+import torch.nn.functional as F
 from torch import nn
 
 from ..errors import InputError
 from .config import BACKBONES, INPUT_NORMS, EncoderConfig, ModelConfig
 from .efficientnet_lite import build_efficientnet_lite0, imagenet_weights_path, load_efficientnet_lite_weights
 from .fusion import FPNNeck, MultiScaleFusion
-from .layers import kaiming_init
+from .layers import SeparableConv, kaiming_init
 from .torch_file import read_torch_file
 
 __all__ = ["IMAGENET_MEAN", "IMAGENET_STD", "Encoder", "build_encoder", "build_backbone", "load_backbone_weights",
@@ -89,7 +90,7 @@ def load_pretrained(features: nn.Sequential, backbone: str, weights: str | Path)
 
 
 class Encoder(nn.Module):
-    """Backbone + neck + fusion: ``(B, 3, H, W)`` [0, 1] RGB -> ``(feat_fused, feat_wide)`` at stride 8.
+    """Backbone + neck + fusion: ``(B, 3, H, W)`` [0, 1] RGB -> ``(feat_fused, feat_wide, fine)`` (see forward).
 
     Attributes:
         out_channels: channels of ``feat_fused`` (C).
@@ -111,6 +112,13 @@ class Encoder(nn.Module):
         self.fusion = MultiScaleFusion(cfg.neck_channels, cfg.fusion_channels, cfg.out_channels, cfg.use_dpc)
         kaiming_init(self.neck)
         kaiming_init(self.fusion)
+        self.fine_channels = self.tap_channels[1] if cfg.lift_stride_v == 4 else 0
+        if self.fine_channels:
+            self.fine_lat = nn.Sequential(nn.Conv2d(self.fine_channels, cfg.out_channels, 1, bias=False),
+                                          nn.BatchNorm2d(cfg.out_channels))
+            self.fine_smooth = SeparableConv(cfg.out_channels, cfg.out_channels)
+            kaiming_init(self.fine_lat)
+            kaiming_init(self.fine_smooth)
         self.out_channels = cfg.out_channels
         self.wide_channels = cfg.wide_channels
         mean, std = INPUT_NORMS[cfg.input_norm]
@@ -134,11 +142,21 @@ class Encoder(nn.Module):
                 j += 1
         return taps
 
-    def forward(self, image: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        """``image (B, 3, H, W)`` -> ``(feat_fused (B, C, H/8, W/8), feat_wide (B, C2, H/8, W/8))``."""
+    def forward(self, image: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor | None]:
+        """``image (B, 3, H, W)`` -> ``(feat_fused, feat_wide (B, C2, H/8, W/8), fine)``.
+
+        ``lift_stride_v = 8``: ``feat_fused (B, C, H/8, W/8)``, ``fine`` None. ``lift_stride_v = 4``: ``fine`` is the
+        stride-4 tap averaged over column pairs ``(B, C4, H/4, W/8)`` and ``feat_fused (B, C, H/4, W/8)`` =
+        ``smooth(lat(fine) + up(fused8))``; ``feat_wide`` stays at stride 8 (the depth head refines with ``fine``).
+        """
         taps = self.backbone_taps(image)
         levels = self.neck(taps[8], taps[16], taps[32])
-        return self.fusion(levels)
+        fused, wide = self.fusion(levels)
+        if self.cfg.lift_stride_v == 8:
+            return fused, wide, None
+        fine = F.avg_pool2d(taps[4], kernel_size=(1, 2), stride=(1, 2))
+        up = F.interpolate(fused, size=fine.shape[-2:], mode="bilinear", align_corners=False)
+        return self.fine_smooth(self.fine_lat(fine) + up), wide, fine
 
 
 def build_encoder(cfg: EncoderConfig | ModelConfig) -> Encoder:

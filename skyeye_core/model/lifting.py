@@ -36,7 +36,7 @@ from torch import nn
 
 from ..geometry.grid import GridSpec
 from .config import GeometryConfig
-from .layers import conv3d_bn_act, conv_bn_act, kaiming_init
+from .layers import SeparableConv, conv3d_bn_act, conv_bn_act, kaiming_init
 from .sampling import pixel_to_unit
 
 __all__ = ["DepthHead", "VoxelLifting", "VoxelRefine", "voxel_centres_tensor", "slice_bin_weights"]
@@ -78,17 +78,26 @@ def slice_bin_weights(grid: GridSpec, depth_bins: int, indexing: str = "metric")
 class DepthHead(nn.Module):
     """``feat_wide (B, C2, H, W) -> depth logits (B, D, H, W)``: 3x3 + 3x3 (BN, LeakyReLU) + 1x1.
 
-    Softmax over D (done by the caller) gives one categorical depth distribution per pixel.
+    With ``fine_ch`` (the encoder's ``lift_stride_v = 4``) the hidden map is upsampled to the size of ``fine
+    (B, fine_ch, Hf, Wf)``, added to a 1x1 lateral of it and refined by a separable conv before the 1x1:
+    logits ``(B, D, Hf, Wf)``. Softmax over D (done by the caller) gives one categorical depth distribution per pixel.
     """
 
-    def __init__(self, in_ch: int, hidden: int, bins: int) -> None:
+    def __init__(self, in_ch: int, hidden: int, bins: int, fine_ch: int = 0) -> None:
         super().__init__()
         self.body = nn.Sequential(conv_bn_act(in_ch, hidden, 3), conv_bn_act(hidden, hidden, 3))
+        if fine_ch:
+            self.fine_lat = nn.Sequential(nn.Conv2d(fine_ch, hidden, 1, bias=False), nn.BatchNorm2d(hidden))
+            self.fine_smooth = SeparableConv(hidden, hidden)
         self.logits = nn.Conv2d(hidden, bins, 1, bias=True)
         kaiming_init(self)
 
-    def forward(self, feat_wide: torch.Tensor) -> torch.Tensor:
-        return self.logits(self.body(feat_wide))
+    def forward(self, feat_wide: torch.Tensor, fine: torch.Tensor | None = None) -> torch.Tensor:
+        h = self.body(feat_wide)
+        if fine is not None:
+            h = F.interpolate(h, size=fine.shape[-2:], mode="bilinear", align_corners=False)
+            h = self.fine_smooth(h + self.fine_lat(fine))
+        return self.logits(h)
 
 
 class VoxelRefine(nn.Sequential):

@@ -41,7 +41,7 @@ class Lifted:
     Attributes:
         voxels: ``V0 (B, C, Z, Y, X)``.
         depth_probs: ``(B, D, Hf, Wf)`` softmax depth distribution.
-        K_feat: ``(B, 3, 3)`` intrinsics of the stride-8 feature map.
+        K_feat: ``(B, 3, 3)`` intrinsics of the lifted feature map (stride 8, or rows at 4 with ``lift_stride_v``).
         feat_hw: ``(Hf, Wf)``.
         image_hw: ``(H, W)`` of the input image.
         R_cam_grid: the camera-from-grid rotation used (None = identity).
@@ -81,7 +81,8 @@ class SkyEyeNet(nn.Module):
         self.grid = cfg.grid
         self.encoder = Encoder(cfg.encoder)
         lc = cfg.lifting
-        self.depth_head = DepthHead(self.encoder.wide_channels, lc.depth_hidden, lc.depth_bins)
+        self.depth_head = DepthHead(self.encoder.wide_channels, lc.depth_hidden, lc.depth_bins,
+                                    self.encoder.fine_channels)
         self.lifting = VoxelLifting(cfg.grid, lc.depth_bins, cfg.geometry, lc.sampler)
         self.refine = VoxelRefine(self.encoder.out_channels, lc.conv3d_channels)
         vc = lc.voxel_channels_for(self.encoder.out_channels)
@@ -106,11 +107,11 @@ class SkyEyeNet(nn.Module):
             raise ValueError(f"image: expected (B, 3, H, W), got {tuple(image.shape)}")
         if K.shape[-2:] != (3, 3) or K.shape[0] != image.shape[0]:
             raise ValueError(f"K: expected ({image.shape[0]}, 3, 3), got {tuple(K.shape)}")
-        feat, wide = self.encoder(image)
+        feat, wide, fine = self.encoder(image)
         image_hw = (image.shape[-2], image.shape[-1])
         feat_hw = (feat.shape[-2], feat.shape[-1])
         K_feat = self.feature_intrinsics(K.to(feat.dtype), image_hw, feat_hw)
-        depth_probs = torch.softmax(self.depth_head(wide), dim=1)
+        depth_probs = torch.softmax(self.depth_head(wide, fine), dim=1)
         voxels = self.refine(self.lifting(feat, depth_probs, K_feat, R_cam_grid))
         return Lifted(voxels, depth_probs, K_feat, feat_hw, image_hw, R_cam_grid)
 

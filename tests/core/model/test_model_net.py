@@ -16,10 +16,11 @@ TINY_GRID = {"x_min_m": -12.0, "y_min_m": -6.0, "z_min_m": 0.0, "voxel_m": 2.0,
              "num_x": 12, "num_y": 4, "num_z": 10, "bev_subdiv": 2}
 
 
-def tiny_profile(sampler: str = "separable"):
+def tiny_profile(sampler: str = "separable", lift_stride_v: int = 8):
     return profile_from_dict({
         "name": "tiny", "image_wh": [96, 64], "grid": TINY_GRID,
-        "encoder": {"backbone": "mobilenet_v3_small", "neck_channels": 16, "fusion_channels": 8, "out_channels": 8},
+        "encoder": {"backbone": "mobilenet_v3_small", "neck_channels": 16, "fusion_channels": 8, "out_channels": 8,
+                    "lift_stride_v": lift_stride_v},
         "lifting": {"depth_bins": 10, "depth_hidden": 8, "conv3d_channels": [8, 8], "sampler": sampler},
     })
 
@@ -99,3 +100,26 @@ def test_checkpoint_round_trip_keeps_profile_and_weights(tmp_path):
     torch.save({"format": "other"}, tmp_path / "other.pt")
     with pytest.raises(InputError, match="not a SkyEye checkpoint"):
         load_checkpoint(tmp_path / "other.pt")
+
+
+def test_rows_at_stride_4_lift_the_same_voxels_with_both_samplers_and_train_the_fine_path():
+    """``lift_stride_v: 4``: the lifted map and the depth distribution have twice the rows (64 x 96 image -> 16 x 12);
+    the factorised sampler and grid_sample agree on the anisotropic map, and the fine laterals get gradients."""
+    torch.manual_seed(3)
+    sep = SkyEyeNet(tiny_profile("separable", 4))
+    sep = calibrate_batchnorm(sep, torch.rand(2, 3, 64, 96), _K((96, 64)).expand(2, 3, 3))
+    gs = SkyEyeNet(tiny_profile("grid_sample", 4)).eval()
+    gs.load_state_dict(sep.state_dict())
+    image, K = torch.rand(1, 3, 64, 96), torch.tensor(make_K(0.62 * 96, 0.62 * 96, 47.5, 31.5),
+                                                      dtype=torch.float32)[None]
+    with torch.no_grad():
+        a, b = sep.lift(image, K), gs.lift(image, K)
+    assert a.feat_hw == (16, 12) and a.depth_probs.shape == (1, 10, 16, 12)
+    assert float(a.K_feat[0, 1, 1]) == pytest.approx(0.62 * 96 / 4) and float(a.K_feat[0, 0, 0]) == pytest.approx(0.62 * 96 / 8)
+    assert a.voxels.abs().sum() > 0
+    torch.testing.assert_close(a.voxels, b.voxels, atol=1e-4, rtol=1e-3)  # matmul vs grid_sample rounding
+    sep.train()
+    out = sep(torch.rand(2, 3, 64, 96), _K((96, 64)).expand(2, 3, 3), heads=("bev",))
+    (out.bev_logits ** 2).mean().backward()
+    for p in (sep.encoder.fine_lat[0].weight, sep.depth_head.fine_lat[0].weight):
+        assert p.grad is not None and p.grad.abs().sum() > 0
