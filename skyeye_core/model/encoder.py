@@ -119,6 +119,7 @@ class Encoder(nn.Module):
             self.fine_smooth = SeparableConv(cfg.out_channels, cfg.out_channels)
             kaiming_init(self.fine_lat)
             kaiming_init(self.fine_smooth)
+            nn.init.zeros_(self.fine_smooth[2].weight)  # residual, starts as the upsampled stride-8 map
         self.out_channels = cfg.out_channels
         self.wide_channels = cfg.wide_channels
         mean, std = INPUT_NORMS[cfg.input_norm]
@@ -147,7 +148,9 @@ class Encoder(nn.Module):
 
         ``lift_stride_v = 8``: ``feat_fused (B, C, H/8, W/8)``, ``fine`` None. ``lift_stride_v = 4``: ``fine`` is the
         stride-4 tap averaged over column pairs ``(B, C4, H/4, W/8)`` and ``feat_fused (B, C, H/4, W/8)`` =
-        ``smooth(lat(fine) + up(fused8))``; ``feat_wide`` stays at stride 8 (the depth head refines with ``fine``).
+        ``up(fused8) + smooth(up(fused8) + lat(fine))``, a residual whose BN scale starts at 0 (so a grown checkpoint
+        starts from its stride-8 map, bilinearly upsampled); ``feat_wide`` stays at stride 8 (the depth head refines
+        with ``fine``).
         """
         taps = self.backbone_taps(image)
         levels = self.neck(taps[8], taps[16], taps[32])
@@ -156,7 +159,7 @@ class Encoder(nn.Module):
             return fused, wide, None
         fine = F.avg_pool2d(taps[4], kernel_size=(1, 2), stride=(1, 2))
         up = F.interpolate(fused, size=fine.shape[-2:], mode="bilinear", align_corners=False)
-        return self.fine_smooth(self.fine_lat(fine) + up), wide, fine
+        return up + self.fine_smooth(up + self.fine_lat(fine)), wide, fine
 
 
 def build_encoder(cfg: EncoderConfig | ModelConfig) -> Encoder:

@@ -79,8 +79,8 @@ class DepthHead(nn.Module):
     """``feat_wide (B, C2, H, W) -> depth logits (B, D, H, W)``: 3x3 + 3x3 (BN, LeakyReLU) + 1x1.
 
     With ``fine_ch`` (the encoder's ``lift_stride_v = 4``) the hidden map is upsampled to the size of ``fine
-    (B, fine_ch, Hf, Wf)``, added to a 1x1 lateral of it and refined by a separable conv before the 1x1:
-    logits ``(B, D, Hf, Wf)``. Softmax over D (done by the caller) gives one categorical depth distribution per pixel.
+    (B, fine_ch, Hf, Wf)``, and a separable conv of it plus a 1x1 lateral of ``fine`` is added as a residual (BN scale
+    starting at 0) before the 1x1: logits ``(B, D, Hf, Wf)``. Softmax over D (done by the caller) gives one categorical depth distribution per pixel.
     """
 
     def __init__(self, in_ch: int, hidden: int, bins: int, fine_ch: int = 0) -> None:
@@ -91,12 +91,14 @@ class DepthHead(nn.Module):
             self.fine_smooth = SeparableConv(hidden, hidden)
         self.logits = nn.Conv2d(hidden, bins, 1, bias=True)
         kaiming_init(self)
+        if fine_ch:  # residual, starts as the upsampled stride-8 hidden map (a grown checkpoint's logits, upsampled)
+            nn.init.zeros_(self.fine_smooth[2].weight)
 
     def forward(self, feat_wide: torch.Tensor, fine: torch.Tensor | None = None) -> torch.Tensor:
         h = self.body(feat_wide)
         if fine is not None:
             h = F.interpolate(h, size=fine.shape[-2:], mode="bilinear", align_corners=False)
-            h = self.fine_smooth(h + self.fine_lat(fine))
+            h = h + self.fine_smooth(h + self.fine_lat(fine))
         return self.logits(h)
 
 

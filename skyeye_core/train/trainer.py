@@ -65,19 +65,49 @@ def _check_args(stage: str, labels: str, percent: float) -> float:
     return check_percent(percent)
 
 
+# Modules a profile may add to a checkpoint's network at --init ("growing" it): each starts as the identity (a residual
+# whose BN scale is 0), so the grown network begins where the checkpoint was.
+_GROWN = {"lift_stride_v": ("encoder.fine_lat.", "encoder.fine_smooth.", "depth_head.fine_lat.", "depth_head.fine_smooth."),
+          "context": ("bev_head.down.", "bev_head.lateral.", "bev_head.merge.")}
+
+
+def _grown_modules(old, new) -> tuple[str, ...]:
+    """Key prefixes of the modules the profile ``new`` adds to the checkpoint profile ``old`` (both ModelConfig):
+    ``encoder.lift_stride_v`` 8 -> 4 and ``bev_head.context`` () -> widths; nothing else may differ there."""
+    grown: list[str] = []
+    if old.encoder.lift_stride_v == 8 and new.encoder.lift_stride_v == 4:
+        grown += _GROWN["lift_stride_v"]
+    if not old.bev_head.context and new.bev_head.context and old.bev_head.decoder == new.bev_head.decoder:
+        grown += _GROWN["context"]
+    return tuple(grown)
+
+
 def _load_init(net: SkyEyeNet, init: Path) -> dict:
-    """Copy a (stage-1) checkpoint's weights into ``net``; InputError for another profile."""
+    """Copy a (stage-1) checkpoint's weights into ``net``; InputError for another profile.
+
+    The training profile may grow the checkpoint's network by the modules of :data:`_GROWN` (rows at stride 4, BEV
+    context levels): those start as the identity and are the only weights the checkpoint may lack.
+    """
     cfg, state, extra = read_checkpoint(init)
+    grown = _grown_modules(cfg, net.cfg)
     # backbone_weights only says where the initial weights came from (a finalised checkpoint drops it)
-    same_encoder = replace(cfg.encoder, backbone_weights=None) == replace(net.cfg.encoder, backbone_weights=None)
+    rows_grown = _GROWN["lift_stride_v"][0] in grown
+    enc_old = replace(cfg.encoder, backbone_weights=None,
+                      lift_stride_v=net.cfg.encoder.lift_stride_v if rows_grown else cfg.encoder.lift_stride_v)
+    same_encoder = enc_old == replace(net.cfg.encoder, backbone_weights=None)
     differs = [name for name, same in (("name", cfg.name == net.cfg.name), ("grid", cfg.grid == net.cfg.grid),
                                        ("encoder", same_encoder), ("lifting", cfg.lifting == net.cfg.lifting)) if not same]
     if differs:
         raise InputError(f"--init {init}: checkpoint of profile {cfg.name!r} differs from the training profile "
                          f"{net.cfg.name!r} in {', '.join(differs)}; initialise from a checkpoint of the same profile")
     result = net.load_state_dict(state, strict=False)
-    if result.missing_keys or result.unexpected_keys:
-        raise InputError(f"--init {init}: weights do not match the profile ({(result.missing_keys or result.unexpected_keys)[0]})")
+    missing = [k for k in result.missing_keys if not k.startswith(grown)]
+    if missing or result.unexpected_keys:
+        raise InputError(f"--init {init}: weights do not match the profile ({(missing or result.unexpected_keys)[0]})")
+    if grown:
+        added = sorted({k.rsplit(".", 2)[0] for k in result.missing_keys})
+        print(f"--init {init}: the profile grows the network by {len(added)} modules that start as the identity "
+              f"({', '.join(sorted({'.'.join(a.split('.')[:2]) for a in added}))})", file=sys.stderr)
     return extra
 
 

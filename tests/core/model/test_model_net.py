@@ -104,9 +104,12 @@ def test_checkpoint_round_trip_keeps_profile_and_weights(tmp_path):
 
 def test_rows_at_stride_4_lift_the_same_voxels_with_both_samplers_and_train_the_fine_path():
     """``lift_stride_v: 4``: the lifted map and the depth distribution have twice the rows (64 x 96 image -> 16 x 12);
-    the factorised sampler and grid_sample agree on the anisotropic map, and the fine laterals get gradients."""
+    the factorised sampler and grid_sample agree on the anisotropic map, and the fine branches get gradients."""
     torch.manual_seed(3)
     sep = SkyEyeNet(tiny_profile("separable", 4))
+    with torch.no_grad():  # open the residual branches (they start at 0), so the fine path is in the comparison
+        sep.encoder.fine_smooth[2].weight.fill_(0.5)
+        sep.depth_head.fine_smooth[2].weight.fill_(0.5)
     sep = calibrate_batchnorm(sep, torch.rand(2, 3, 64, 96), _K((96, 64)).expand(2, 3, 3))
     gs = SkyEyeNet(tiny_profile("grid_sample", 4)).eval()
     gs.load_state_dict(sep.state_dict())
@@ -121,5 +124,6 @@ def test_rows_at_stride_4_lift_the_same_voxels_with_both_samplers_and_train_the_
     sep.train()
     out = sep(torch.rand(2, 3, 64, 96), _K((96, 64)).expand(2, 3, 3), heads=("bev",))
     (out.bev_logits ** 2).mean().backward()
-    for p in (sep.encoder.fine_lat[0].weight, sep.depth_head.fine_lat[0].weight):
+    # the residual branches start at 0 (BN scale 0): their scales get the first gradients
+    for p in (sep.encoder.fine_smooth[2].weight, sep.depth_head.fine_smooth[2].weight):
         assert p.grad is not None and p.grad.abs().sum() > 0
