@@ -8,6 +8,10 @@
 # pseudolabels of the val towns (their BEV GT is only logged), the supervised reference on their BEV GT.
 # Usage: [ROWS="skyeye supervised"] [STEPS=4000] [OUT=/work/runs/s6] bash benchmarks/train_lite_18towns.sh
 # The supervised init is the session-3 run dir (models/ ships only its .onnx): SUPERVISED_INIT=CKPT elsewhere.
+# PROFILE=YAML trains another shape (default lite); a profile that grows the init's network (rows at stride 4, BEV
+# context: docs/training.md) starts from it with the added branches at 0, e.g. the session-7 growth run:
+#   PROFILE=benchmarks/configs/lite_rows4.yaml ROWS=supervised SUPERVISED_INIT=/work/runs/s6/supervised/best.pt \
+#     OUT=/work/runs/s7_rows4 bash benchmarks/train_lite_18towns.sh
 # Resumable (`--resume` when RUN/last.pt exists; a row with its eval JSON is skipped). Then, by hand, if the held-out
 # score beats the shipped one: `skyeye export RUN/best.pt` and `skyeye export --int8 ...` as in models/README.md.
 set -euo pipefail
@@ -22,7 +26,7 @@ done
 mkdir -p "$OUT"
 for row in ${ROWS:-skyeye supervised}; do
   case $row in
-    skyeye) labels=pseudo; init=models/skyeye_lite.pt;;
+    skyeye) labels=pseudo; init=${SKYEYE_INIT:-models/skyeye_lite.pt};;
     supervised) labels=gt; init=${SUPERVISED_INIT:-/work/runs/s3_supervised/best.pt};;
     *) echo "train_lite_18towns.sh: unknown row '$row' (expected skyeye, supervised)" >&2; exit 2;;
   esac
@@ -31,6 +35,7 @@ for row in ${ROWS:-skyeye supervised}; do
   resume=""; [ -f "$R/last.pt" ] && resume="--resume"
   date -u; uptime
   $S train "$D/train" "$D/train_more" "$D/train_more2" --stage explicit --labels $labels --init "$init" --out "$R" \
+    --profile "${PROFILE:-lite}" \
     --steps "$STEPS" --lr-explicit 0.0005 --num-threads 2 --val "$D/val" "$D/val_busy" --val-every 250 \
     --checkpoint-every 100 --no-progress $resume
   date -u; uptime
