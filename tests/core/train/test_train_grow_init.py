@@ -70,7 +70,7 @@ def test_rows_grown_from_a_checkpoint_start_as_its_upsampled_maps(tmp_path):
         torch.testing.assert_close(w4, w8)
         # the 1x1 logits commute with the bilinear upsampling of the hidden map
         up = F.interpolate(old.depth_head(w8), size=(16, 12), mode="bilinear", align_corners=False)
-        torch.testing.assert_close(grown.depth_head(w4, fine), up, atol=1e-5, rtol=1e-5)
+        torch.testing.assert_close(grown.depth_head(w4, fine), up, atol=1e-4, rtol=1e-4)  # conv/resize order
 
 
 def test_a_checkpoint_cannot_be_shrunk_or_changed_elsewhere(tmp_path):
