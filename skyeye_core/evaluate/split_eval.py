@@ -20,7 +20,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from ..errors import InputError
-from ..geometry import LITE_GRID, GridSpec, level_image, levelling_angles_deg, levelling_rotation
+from ..geometry import GridSpec, level_image, levelling_angles_deg, levelling_rotation
 from ..labels import REDUCTION_RULE, gt_reduction
 from .bev_metrics import BevMetrics, table1_markdown
 from .ipm import ipm_bev
@@ -29,24 +29,37 @@ from .predictors import load_predictor
 if TYPE_CHECKING:
     from ..data.extract import Extract
 
-__all__ = ["evaluate", "BASELINES", "DISTANCE_BANDS_M", "gt_frames", "band_masks"]
+__all__ = ["evaluate", "BASELINES", "DISTANCE_BANDS_M", "gt_frames", "band_masks", "band_rows"]
 
 BASELINES = ("ipm",)
 DISTANCE_BANDS_M = (0.0, 10.0, 20.0, 35.0, float("inf"))  # forward distance z of a cell's centre, metres
 
 
-def band_masks(grid: GridSpec, edges_m: tuple[float, ...] = DISTANCE_BANDS_M) -> dict[str, np.ndarray]:
-    """Cells of the BEV grid by forward distance: ``{"0-10": (Z, X) bool, ...}`` (the last band open-ended, "35+").
+def _band_names(edges_m: tuple[float, ...] = DISTANCE_BANDS_M) -> list[str]:
+    """``["0-10", "10-20", ..., "35+"]`` for the band edges (the last band open-ended when its edge is inf)."""
+    return [f"{a:g}-{b:g}" if np.isfinite(b) else f"{a:g}+" for a, b in zip(edges_m[:-1], edges_m[1:])]
 
-    A cell belongs to band ``[a, b)`` when the forward distance of its centre, ``z_min + (j + 0.5) * bev_cell_m`` for
-    row j, lies in it; every cell is in exactly one band.
+
+def band_rows(grid: GridSpec, edges_m: tuple[float, ...] = DISTANCE_BANDS_M) -> dict[str, slice]:
+    """BEV rows (z index) of each forward-distance band: ``{"0-10": slice(j0, j1), ...}``.
+
+    Row j belongs to band ``[a, b)`` when the forward distance of its centre, ``z_min + (j + 0.5) * bev_cell_m``, lies
+    in it; z grows with j, so each band is one contiguous run of rows and every row is in exactly one band.
     """
-    nz, nx = grid.bev_shape_zx
+    nz = grid.bev_shape_zx[0]
     z_m = grid.z_min_m + (np.arange(nz) + 0.5) * grid.bev_cell_m
+    starts = np.searchsorted(z_m, np.asarray(edges_m, dtype=np.float64), side="left")
+    return {name: slice(int(j0), int(j1)) for name, j0, j1 in zip(_band_names(edges_m), starts[:-1], starts[1:])}
+
+
+def band_masks(grid: GridSpec, edges_m: tuple[float, ...] = DISTANCE_BANDS_M) -> dict[str, np.ndarray]:
+    """Cells of the BEV grid by forward distance: ``{"0-10": (Z, X) bool, ...}`` (the rows of :func:`band_rows`)."""
+    nz, nx = grid.bev_shape_zx
     out = {}
-    for a, b in zip(edges_m[:-1], edges_m[1:]):
-        name = f"{a:g}-{b:g}" if np.isfinite(b) else f"{a:g}+"
-        out[name] = np.broadcast_to(((z_m >= a) & (z_m < b))[:, None], (nz, nx))
+    for name, rows in band_rows(grid, edges_m).items():
+        m = np.zeros((nz, nx), bool)
+        m[rows] = True
+        out[name] = m
     return out
 
 
@@ -131,7 +144,7 @@ def evaluate(model: Any, extract_dirs: str | Path | Extract | Iterable[str | Pat
                   file=sys.stderr)
     total = BevMetrics()
     total_ipm = BevMetrics()
-    by_band = {k: BevMetrics() for k in band_masks(LITE_GRID)}  # band names do not depend on the grid
+    by_band = {k: BevMetrics() for k in _band_names()}
     by_band_ipm = {k: BevMetrics() for k in by_band}
     per_extract = []
     n_all = sum(len(f) for _, f in plans)
@@ -143,7 +156,7 @@ def evaluate(model: Any, extract_dirs: str | Path | Extract | Iterable[str | Pat
     try:
         for (ex, frames), red, R_level in zip(plans, reducers, levelling):
             m, m_ipm = BevMetrics(), BevMetrics()
-            bands = band_masks(red.model_grid)
+            bands = band_rows(red.model_grid)  # contiguous rows: each band's update counts only its own cells
             for i in frames:
                 gt = red(ex.bev_gt(i))
                 K = ex.K_of(i)
@@ -155,14 +168,14 @@ def evaluate(model: Any, extract_dirs: str | Path | Extract | Iterable[str | Pat
                     if p.shape != gt.shape:
                         raise InputError(f"{command}: model output {p.shape} differs from {ex.path('bev_gt', i)} {gt.shape}")
                     m.update(p, gt)
-                    for k, mask in bands.items():
-                        by_band[k].update(p, gt, mask)
+                    for k, rows in bands.items():
+                        by_band[k].update(p[rows], gt[rows])
                 if baseline == "ipm":
                     fv = ex.fv_semantic(i)
                     b = np.full(gt.shape, 255, np.uint8) if fv is None else ipm_bev(fv, K, ex.T_base_cam, red.model_grid)
                     m_ipm.update(b, gt)
-                    for k, mask in bands.items():
-                        by_band_ipm[k].update(b, gt, mask)
+                    for k, rows in bands.items():
+                        by_band_ipm[k].update(b[rows], gt[rows])
                 bar.update(1)
             total.merge(m)
             total_ipm.merge(m_ipm)

@@ -71,15 +71,16 @@ _GROWN = {"lift_stride_v": ("encoder.fine_lat.", "encoder.fine_smooth.", "depth_
           "context": ("bev_head.down.", "bev_head.lateral.", "bev_head.merge.")}
 
 
-def _grown_modules(old, new) -> tuple[str, ...]:
-    """Key prefixes of the modules the profile ``new`` adds to the checkpoint profile ``old`` (both ModelConfig):
-    ``encoder.lift_stride_v`` 8 -> 4 and ``bev_head.context`` () -> widths; nothing else may differ there."""
-    grown: list[str] = []
+def _growth(old, new) -> tuple[str, ...]:
+    """Which :data:`_GROWN` additions the profile ``new`` makes to the checkpoint profile ``old`` (both ModelConfig):
+    ``lift_stride_v`` (``encoder.lift_stride_v`` 8 -> 4) and ``context`` (``bev_head.context`` () -> widths, same
+    decoder)."""
+    kinds = []
     if old.encoder.lift_stride_v == 8 and new.encoder.lift_stride_v == 4:
-        grown += _GROWN["lift_stride_v"]
+        kinds.append("lift_stride_v")
     if not old.bev_head.context and new.bev_head.context and old.bev_head.decoder == new.bev_head.decoder:
-        grown += _GROWN["context"]
-    return tuple(grown)
+        kinds.append("context")
+    return tuple(kinds)
 
 
 def _load_init(net: SkyEyeNet, init: Path) -> dict:
@@ -89,11 +90,12 @@ def _load_init(net: SkyEyeNet, init: Path) -> dict:
     context levels): those start as the identity and are the only weights the checkpoint may lack.
     """
     cfg, state, extra = read_checkpoint(init)
-    grown = _grown_modules(cfg, net.cfg)
+    kinds = _growth(cfg, net.cfg)
+    grown = tuple(prefix for k in kinds for prefix in _GROWN[k])
     # backbone_weights only says where the initial weights came from (a finalised checkpoint drops it)
-    rows_grown = _GROWN["lift_stride_v"][0] in grown
-    enc_old = replace(cfg.encoder, backbone_weights=None,
-                      lift_stride_v=net.cfg.encoder.lift_stride_v if rows_grown else cfg.encoder.lift_stride_v)
+    enc_old = replace(cfg.encoder, backbone_weights=None)
+    if "lift_stride_v" in kinds:
+        enc_old = replace(enc_old, lift_stride_v=net.cfg.encoder.lift_stride_v)
     same_encoder = enc_old == replace(net.cfg.encoder, backbone_weights=None)
     differs = [name for name, same in (("name", cfg.name == net.cfg.name), ("grid", cfg.grid == net.cfg.grid),
                                        ("encoder", same_encoder), ("lifting", cfg.lifting == net.cfg.lifting)) if not same]
@@ -105,9 +107,8 @@ def _load_init(net: SkyEyeNet, init: Path) -> dict:
     if missing or result.unexpected_keys:
         raise InputError(f"--init {init}: weights do not match the profile ({(missing or result.unexpected_keys)[0]})")
     if grown:
-        added = sorted({k.rsplit(".", 2)[0] for k in result.missing_keys})
-        print(f"--init {init}: the profile grows the network by {len(added)} modules that start as the identity "
-              f"({', '.join(sorted({'.'.join(a.split('.')[:2]) for a in added}))})", file=sys.stderr)
+        print(f"--init {init}: the profile grows the network by {len(grown)} modules that start as the identity "
+              f"({', '.join(sorted(p.rstrip('.') for p in grown))})", file=sys.stderr)
     return extra
 
 
