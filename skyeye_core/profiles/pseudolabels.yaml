@@ -29,6 +29,8 @@ pixel_stride: 1           # lift every n-th pixel in u and v
 voxel_m: null             # per-frame voxel downsampling in x, z; null = the grid's BEV cell edge
 voxel_y_m: null           # ... in y (down); null = 3 x voxel_m
 static_column_votes: true # static classes: one point per (x, z) column and class per frame (a facade is one vote)
+building_extrude_m: 0.0   # > 0: building points also vote the cells up to this far behind them along the ray
+                          # (a facade hides its footprint; not in the paper); 0 = off
 ipm_camera_height_m: null # null = z of T_base_cam (base_link on the ground)
 
 # flat classes (road, sidewalk, terrain): depth = as given; ground_plane = the ray's hit on the frame's

@@ -13,13 +13,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..classes import BEV_STATIC
+from ..classes import BEV_STATIC, bev_id
 from ..geometry import T_cam0_cami, levelled_T_grid_cam
 from .lift import ground_filter_mask, lift_labels
 
 # T_cam0_cami and levelled_T_grid_cam live in skyeye_core.geometry.frames; re-exported here for the callers that
 # accumulate clouds with them
-__all__ = ["FrameCloud", "voxel_downsample", "frame_cloud", "accumulate", "T_cam0_cami", "levelled_T_grid_cam"]
+__all__ = ["FrameCloud", "voxel_downsample", "extrude_behind", "frame_cloud", "accumulate", "T_cam0_cami", "levelled_T_grid_cam"]
 
 
 @dataclass(frozen=True)
@@ -75,6 +75,35 @@ def voxel_downsample(
     return points[idx].astype(np.float32, copy=False), bev_ids[idx].astype(np.uint8), summed.astype(np.int32)
 
 
+def extrude_behind(points: np.ndarray, bev_ids: np.ndarray, class_id: int, extrude_m: float,
+                   step_m: float) -> tuple[np.ndarray, np.ndarray]:
+    """Copies of the ``class_id`` points pushed ``step_m, 2 step_m, ..., <= extrude_m`` further along their ray's
+    horizontal direction (camera x-z plane; the height y is kept): the space a facade hides is most likely more of
+    it (a building's footprint, not its front face). Other points are returned unchanged.
+
+    Args:
+        points: (N, 3) camera-frame points (x right, y down, z forward), metres; bev_ids: (N,) uint8.
+        extrude_m: the farthest push, metres (0 = none); step_m: the spacing of the copies (a BEV cell edge).
+    Returns:
+        ``(points (N + M, 3) float32, bev_ids (N + M,) uint8)``: the input first, then the M copies.
+    """
+    n_steps = int(np.floor(extrude_m / step_m + 1e-6)) if extrude_m > 0 else 0
+    sel = np.flatnonzero(bev_ids == class_id)
+    if n_steps == 0 or len(sel) == 0:
+        return points, bev_ids
+    p = points[sel].astype(np.float32, copy=False)
+    r = np.hypot(p[:, 0], p[:, 2])
+    ok = r > 1e-6
+    p, r = p[ok], r[ok]
+    dxz = np.zeros_like(p)
+    dxz[:, 0] = p[:, 0] / r
+    dxz[:, 2] = p[:, 2] / r
+    k = np.arange(1, n_steps + 1, dtype=np.float32) * np.float32(step_m)  # (S,)
+    copies = (p[None, :, :] + k[:, None, None] * dxz[None, :, :]).reshape(-1, 3)
+    ids = np.full(len(copies), class_id, dtype=bev_ids.dtype)
+    return np.concatenate([points, copies]).astype(np.float32, copy=False), np.concatenate([bev_ids, ids])
+
+
 def frame_cloud(
     fv_labels: np.ndarray,
     depth_m: np.ndarray,
@@ -91,12 +120,15 @@ def frame_cloud(
     flat_depth: str = "depth",
     ground_plane_range_m: float = 20.0,
     static_column_m: float | None = None,
+    building_extrude_m: float = 0.0,
 ) -> FrameCloud:
     """Lift, ground-filter and voxel-downsample one frame (see :func:`lift_labels`, :func:`ground_filter_mask`).
 
     ``flat_depth="ground_plane"`` first moves flat-class pixels onto the frame's fitted ground plane
     (:func:`skyeye_core.pseudolabels.ground_plane.depth_on_ground_plane`). ``static_column_m``: vertical voxel edge
     for the static classes (e.g. 100 m: one point per BEV column and class); None = ``voxel_m`` for all.
+    ``building_extrude_m`` > 0: building points also vote the cells behind them (:func:`extrude_behind`, copies one
+    x voxel edge apart), after the column votes so a facade's copies cost one column each.
     """
     if flat_depth == "ground_plane":
         from .ground_plane import depth_on_ground_plane
@@ -117,8 +149,16 @@ def frame_cloud(
         st = np.isin(ids, np.asarray(BEV_STATIC, dtype=ids.dtype))
         v = np.broadcast_to(np.asarray(voxel_m, dtype=np.float64), (3,)).copy()
         ps, is_, cs = voxel_downsample(pts[st], ids[st], (v[0], static_column_m, v[2]))
+        if building_extrude_m > 0:
+            n0 = len(ps)
+            ps, is_ = extrude_behind(ps, is_, bev_id("building"), building_extrude_m, float(v[0]))
+            cs = np.concatenate([cs, np.ones(len(ps) - n0, np.int32)])
+            ps, is_, cs = voxel_downsample(ps, is_, (v[0], static_column_m, v[2]), cs)
         pd, id_, cd = voxel_downsample(pts[~st], ids[~st], voxel_m)
         return FrameCloud(np.concatenate([ps, pd]), np.concatenate([is_, id_]), np.concatenate([cs, cd]))
+    if building_extrude_m > 0 and len(pts):
+        pts, ids = extrude_behind(pts, ids, bev_id("building"), building_extrude_m,
+                                  float(np.broadcast_to(np.asarray(voxel_m, dtype=np.float64), (3,))[0]))
     p, i, c = voxel_downsample(pts, ids, voxel_m)
     return FrameCloud(p, i, c)
 

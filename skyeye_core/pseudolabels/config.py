@@ -114,6 +114,7 @@ class PseudolabelConfig:
     voxel_m: float | None = None  # per-frame voxel downsampling in x, z; None = the grid's BEV cell edge
     voxel_y_m: float | None = None  # ... in y (down); None = 3 x that
     static_column_votes: bool = True  # static classes: one point per (x, z) column and class per frame
+    building_extrude_m: float = 0.0  # building points also vote the cells up to this far behind them along the ray
     ipm_camera_height_m: float | None = None  # None = height of the camera above base_link (z of T_base_cam)
     # flat classes (road, sidewalk, terrain): depth as given, or the ray's hit on the frame's fitted ground plane
     flat_depth: FlatDepthMode = "depth"
@@ -173,6 +174,8 @@ class PseudolabelConfig:
             v = getattr(self, name)
             if v is not None and not (v > 0 and math.isfinite(v)):
                 bad(f"{name} must be > 0 (or null), got {v}")
+        if not (self.building_extrude_m >= 0 and math.isfinite(self.building_extrude_m)):
+            bad(f"building_extrude_m must be >= 0 (0 = off), got {self.building_extrude_m}")
         if not (self.free_space_margin_m >= 0 and self.free_space_margin_rel >= 0):
             bad("free_space_margin_m and free_space_margin_rel must be >= 0")
         for name in ("ground_tolerance_m", "ground_tile_m", "ground_bin_m", "cluster_voxel_m", "ransac_inlier_m",

@@ -72,6 +72,7 @@ def lift_frame(fv_labels: np.ndarray, depth_m: np.ndarray, K: np.ndarray, grid: 
         flat_depth=cfg.flat_depth,
         ground_plane_range_m=cfg.ground_plane_range_m,
         static_column_m=1000.0 if cfg.static_column_votes else None,
+        building_extrude_m=cfg.building_extrude_m,
     )
 
 

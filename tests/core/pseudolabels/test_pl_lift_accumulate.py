@@ -134,3 +134,36 @@ def test_ground_plane_fit_and_flat_pixels_moved_onto_it():
     road = (lab == fv_id("road")) & (true < 20)
     assert np.abs(out - true)[road].mean() < 0.3 * np.abs(noisy - true)[road].mean()  # far closer than the input
     assert out[40, 15] == noisy[40, 15]  # a car pixel keeps its depth
+
+
+def test_building_extrusion_copies_lie_behind_the_facade_along_the_horizontal_ray():
+    from skyeye_core.pseudolabels.accumulate import extrude_behind
+
+    pts = np.array([[1.0, 1.0, 10.0], [1.0, 1.0, 10.0]], np.float32)
+    ids = np.array([bev_id("building"), bev_id("road")], np.uint8)
+    out, out_ids = extrude_behind(pts, ids, bev_id("building"), extrude_m=1.0, step_m=0.25)
+    assert out.shape == (6, 3) and out_ids.tolist() == ids.tolist() + [bev_id("building")] * 4
+    np.testing.assert_array_equal(out[:2], pts)  # the input first, unchanged; the road point is not copied
+    u = np.array([1.0, 0.0, 10.0]) / np.sqrt(101.0)  # horizontal direction of the ray, height kept
+    for k, p in enumerate(out[2:], start=1):
+        np.testing.assert_allclose(p, pts[0] + 0.25 * k * u, atol=1e-5)
+    same, same_ids = extrude_behind(pts, ids, bev_id("building"), extrude_m=0.0, step_m=0.25)
+    assert same is pts and same_ids is ids
+
+
+def test_frame_cloud_with_extrusion_votes_the_cells_behind_a_facade_pixel():
+    lab, d = one_pixel(50, 35, 10.0, fv_id("building"))  # on the optical axis: x = 0, 1 m down, 10 m ahead
+    plain = frame_cloud(lab, d, K, voxel_m=0.5, ground_filter=False, static_column_m=1000.0)
+    grown = frame_cloud(lab, d, K, voxel_m=0.5, ground_filter=False, static_column_m=1000.0, building_extrude_m=2.0)
+    assert len(plain) == 1 and plain.points[0, 2] == pytest.approx(10.0)
+    # copies every 0.5 m (the voxel edge) up to 2 m behind: z = 10.5, 11, 11.5, 12, one column each
+    assert sorted(np.round(grown.points[:, 2], 3).tolist()) == [10.0, 10.5, 11.0, 11.5, 12.0]
+    assert np.all(grown.points[:, 0] == 0.0) and np.all(grown.bev_ids == bev_id("building"))
+    assert grown.counts.tolist().count(1) == 5
+
+
+def test_negative_building_extrusion_is_refused():
+    from skyeye_core.pseudolabels.config import PseudolabelConfig
+
+    with pytest.raises(ValueError, match="building_extrude_m"):
+        PseudolabelConfig(building_extrude_m=-1.0)
