@@ -143,11 +143,11 @@ def frame_cloud(
     if ground_filter and len(pts):
         keep = ground_filter_mask(pts, ids, tolerance_m=ground_tolerance_m, tile_m=ground_tile_m, bin_m=ground_bin_m)
         pts, ids = pts[keep], ids[keep]
+    v = np.broadcast_to(np.asarray(voxel_m, dtype=np.float64), (3,))  # voxel edges along x, y, z
     if static_column_m is not None and len(pts):
         # static classes vote in the BEV only: one point per (x, z) column and class, so a tall facade (or its
         # depth-noise smear) does not outvote the ground it stands on
         st = np.isin(ids, np.asarray(BEV_STATIC, dtype=ids.dtype))
-        v = np.broadcast_to(np.asarray(voxel_m, dtype=np.float64), (3,)).copy()
         ps, is_, cs = voxel_downsample(pts[st], ids[st], (v[0], static_column_m, v[2]))
         if building_extrude_m > 0:
             n0 = len(ps)
@@ -157,8 +157,7 @@ def frame_cloud(
         pd, id_, cd = voxel_downsample(pts[~st], ids[~st], voxel_m)
         return FrameCloud(np.concatenate([ps, pd]), np.concatenate([is_, id_]), np.concatenate([cs, cd]))
     if building_extrude_m > 0 and len(pts):
-        pts, ids = extrude_behind(pts, ids, bev_id("building"), building_extrude_m,
-                                  float(np.broadcast_to(np.asarray(voxel_m, dtype=np.float64), (3,))[0]))
+        pts, ids = extrude_behind(pts, ids, bev_id("building"), building_extrude_m, float(v[0]))
     p, i, c = voxel_downsample(pts, ids, voxel_m)
     return FrameCloud(p, i, c)
 
