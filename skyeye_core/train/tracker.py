@@ -51,6 +51,7 @@ class ValTracker:
         self.best_step: int | None = None
         self.bad = 0
         self.stop = False
+        self._replay_step: int | None = None  # a best.pt newer than the resumed checkpoint: its step is validated again
 
     @property
     def best_path(self) -> Path:
@@ -74,10 +75,14 @@ class ValTracker:
             best = read_checkpoint(self.best_path)[2].get("best") or {}
             if best.get("miou") is not None and float(best["miou"]) > self.best_miou:
                 self.best_miou, self.best_step = float(best["miou"]), int(best["step"])
+                self._replay_step = self.best_step  # the resumed run reaches that step again: not a bad validation
 
     def _count(self, miou: float, step: int) -> bool:
-        improved = miou > self.best_miou
-        if self.best_step is None or miou > self.best_miou + self.min_delta:
+        replay = self._replay_step is not None and step == self._replay_step
+        if replay:  # the validation that wrote best.pt before the stop, run again from an older checkpoint
+            self._replay_step = None
+        improved = miou > self.best_miou or (replay and miou >= self.best_miou)
+        if self.best_step is None or miou > self.best_miou + self.min_delta or replay:
             self.bad = 0
         else:
             self.bad += 1

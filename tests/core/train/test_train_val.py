@@ -155,6 +155,35 @@ def test_resume_keeps_the_best_and_the_early_stop_count(tiny_extract, tiny_profi
     assert (t.best_step, t.best_miou, t.bad) == (1, 30.0, 1)
 
 
+def test_resume_from_before_the_best_pt_replays_that_validation_as_the_best(tmp_path, monkeypatch):
+    # stopped after best.pt at step 750 but before the next last.pt (step 700): the resumed run validates step 750
+    # again with the same weights; that is the best, not a validation without improvement
+    import skyeye_core.train.tracker as tracker
+
+    saved = {}
+    monkeypatch.setattr(tracker, "save_checkpoint", lambda path, net, extra: saved.update({str(path): extra}))
+    monkeypatch.setattr(tracker, "read_checkpoint", lambda path: (None, {}, saved[str(path)]))
+    monkeypatch.setattr(ValTracker, "draw", lambda self, path: None)
+    run = tmp_path / "r"
+    run.mkdir()
+    (run / "best.pt").write_bytes(b"")  # restore looks for the file
+    book = type("Book", (), {"log": lambda self, row, tb_prefix="": None, "path": run / "metrics.jsonl"})()
+    writer = ValTracker(run, patience=2, min_delta=0.0)
+    for step, miou in ((250, 40.0), (500, 43.0), (750, 44.5)):
+        writer.record({"step": step, "miou": miou, "labels": "pseudo"}, None, {}, book)
+    t = ValTracker(run, patience=2, min_delta=0.0)
+    t.restore({"best_miou": 43.0, "best_step": 500, "bad": 0}, [])  # last.pt of step 700
+    assert (t.best_step, t.best_miou) == (750, 44.5)
+    assert t.record({"step": 750, "miou": 44.5, "labels": "pseudo"}, None, {}, book) is True
+    assert t.bad == 0 and saved[str(run / "best.pt")]["best"]["step"] == 750
+    assert t.record({"step": 1000, "miou": 44.5, "labels": "pseudo"}, None, {}, book) is False
+    assert t.bad == 1  # a later equal score is a validation without improvement
+    # without the fix's replay the step-750 row would have counted as bad: check the counter moves otherwise
+    u = ValTracker(run, patience=2, min_delta=0.0)
+    u.restore({"best_miou": 44.5, "best_step": 750, "bad": 0}, [])  # last.pt written after best.pt: no replay
+    assert u.record({"step": 1000, "miou": 44.5, "labels": "pseudo"}, None, {}, book) is False and u.bad == 1
+
+
 def test_implicit_validation_scores_fv_labels_through_the_cli(tiny_extract, tiny_profile, tmp_path, capsys):
     run = tmp_path / "s1"
     rc = main(["train", str(tiny_extract), "--stage", "implicit", "--profile", str(tiny_profile), "--out", str(run),
