@@ -89,6 +89,12 @@ class LossConfig:
             ``relu(log d - log(bound (1 + edge_hinge_margin)))`` averaged over those pixels; 0 = off.
         edge_hinge_margin: relative slack of that bound (roofs and windscreens lean back from the contact plane).
         edge_hinge_classes: FV class names whose bottom-edge runs get the hinge.
+        ground_propagate_offsets: earlier frames (negative extract index offsets, same scene) whose geometric depth
+            of building / vegetation / car / truck is carried into the target by odometry where the target has
+            none of its own (:mod:`skyeye_core.depth.propagate`: near objects whose ground contact left the image);
+            needs ``ground_classes: geometric``; empty = off.
+        ground_propagate_min_sources: earlier frames that must land on a pixel and agree for it to keep a depth.
+        ground_propagate_agree_rel: their relative agreement with the median (moving objects disagree).
     """
 
     source_offsets: tuple[int, ...] = (-1, 1)
@@ -109,8 +115,20 @@ class LossConfig:
     edge_hinge_weight: float = 0.0
     edge_hinge_margin: float = 0.0
     edge_hinge_classes: tuple[str, ...] = ("building", "person", "two_wheeler", "car", "truck")
+    ground_propagate_offsets: tuple[int, ...] = ()
+    ground_propagate_min_sources: int = 2
+    ground_propagate_agree_rel: float = 0.1
 
     def __post_init__(self) -> None:
+        if self.ground_propagate_offsets:
+            if any(o >= 0 for o in self.ground_propagate_offsets) or self.ground_classes != "geometric":
+                raise ValueError("loss.ground_propagate_offsets must be negative (earlier frames) and needs "
+                                 f"loss.ground_classes: geometric, got {self.ground_propagate_offsets} with "
+                                 f"{self.ground_classes!r}")
+            if not (1 <= self.ground_propagate_min_sources <= len(self.ground_propagate_offsets)
+                    and self.ground_propagate_agree_rel > 0):
+                raise ValueError("loss.ground_propagate_min_sources must be in [1, len(offsets)] and "
+                                 "loss.ground_propagate_agree_rel > 0")
         if self.ground_classes not in get_args(GroundClasses):
             raise ValueError(f"loss.ground_classes must be one of {get_args(GroundClasses)}, got {self.ground_classes!r}")
         if not (self.ground_weight >= 0 and self.mask_dilate_px >= 0):

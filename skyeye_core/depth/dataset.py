@@ -68,7 +68,8 @@ class DepthSamples:
     def from_extracts(cls, paths: Iterable[str | Path], image_wh: tuple[int, int], offsets: tuple[int, ...],
                       progress: Any = None,
                       labels: bool = False, geometric: str | None = None,
-                      edge_classes: tuple[int, ...] | None = None) -> DepthSamples:
+                      edge_classes: tuple[int, ...] | None = None,
+                      propagate: tuple[tuple[int, ...], int, float] | None = None) -> DepthSamples:
         """Collect every frame whose source frames exist in the same scene.
 
         Args:
@@ -77,6 +78,9 @@ class DepthSamples:
                 flat + stixels), from its FV label and the extract's ``T_base_cam``; None = none.
             edge_classes: FV ids: also keep each target's bottom-edge bound (computed on the label resized to
                 ``image_wh`` with the intrinsics of that size); None = none.
+            propagate: ``(offsets, min_sources, agree_rel)``: with ``geometric="geometric"``, fill the target's
+                pixels without geometric depth with the consistent depth carried from the earlier frames at
+                ``offsets`` of the same scene (:mod:`.propagate`; frames before the scene's start are skipped).
         Raises:
             InputError: no frame of the extracts has all its source frames, or labels are needed and missing.
         """
@@ -90,6 +94,16 @@ class DepthSamples:
         for p in paths:
             ex = Extract(p)
             slot: dict[int, int] = {}
+            geo_of: dict[int, tuple[np.ndarray, np.ndarray]] = {}  # frame -> (geometric depth, label), recent only
+
+            def geo_label(i: int, ex: Extract = ex, geo_of: dict = geo_of) -> tuple[np.ndarray, np.ndarray]:
+                if i not in geo_of:
+                    lab_i = ex.fv_semantic(i)
+                    if lab_i is None:
+                        raise InputError(f"{ex.path('fv_semantic', i)}: missing; the ground-plane term needs the FV "
+                                         "label of every training frame and of the earlier frames it carries")
+                    geo_of[i] = (geometric_depth(lab_i, ex.K_of(i), ex.T_base_cam), lab_i)
+                return geo_of[i]
 
             def get(i: int, ex: Extract = ex, slot: dict[int, int] = slot) -> int:
                 if i not in slot:
@@ -113,9 +127,15 @@ class DepthSamples:
                     if labels:
                         labs.append(small)
                     if geometric is not None:
-                        g = geometric_depth(lab, ex.K_of(f.index), ex.T_base_cam)
+                        if f.index not in geo_of:
+                            geo_of[f.index] = (geometric_depth(lab, ex.K_of(f.index), ex.T_base_cam), lab)
+                        g = geo_of[f.index][0]
                         if geometric == "flat":
                             g = np.where(flat_lut[lab], g, 0.0)
+                        elif propagate is not None:
+                            g = np.where(g > 0, g, _carried(ex, fr, f, propagate, geo_label))
+                        for j in [j for j in geo_of if j < f.index + min(propagate[0] if propagate else (0,))]:
+                            del geo_of[j]
                         geos.append(cv2.resize(g, tuple(image_wh), interpolation=cv2.INTER_NEAREST).astype(np.float16))
                     if edge_classes is not None:
                         K_small = resize_intrinsics(ex.K_of(f.index), ex.image_wh, image_wh)
@@ -154,6 +174,20 @@ class DepthSamples:
         if self.edge is not None:
             out["edge"] = self.edge[ids].float()
         return out
+
+
+def _carried(ex: Extract, fr: list, f: Any, propagate: tuple[tuple[int, ...], int, float], geo_label: Any) -> np.ndarray:
+    """(H, W) float32 metres carried into frame ``f`` from its earlier frames (0 = none; :mod:`.propagate`)."""
+    from .propagate import carry_depth, propagated_depth
+
+    offsets, min_sources, agree_rel = propagate
+    lab = geo_label(f.index)[1]
+    K = ex.K_of(f.index)
+    maps = [carry_depth(*geo_label(j), K, relative_T_cami_cam0(fr[j].T_odom_cam, f.T_odom_cam), lab)
+            for j in (f.index + o for o in offsets) if 0 <= j < len(fr) and fr[j].scene == f.scene]
+    if len(maps) < min_sources:
+        return np.zeros(lab.shape, np.float32)
+    return propagated_depth(maps, min_sources, agree_rel)
 
 
 DYNAMIC_FV: tuple[int, ...] = tuple(FV_CLASSES.index(n) for n in ("person", "two_wheeler", "car", "truck"))

@@ -147,10 +147,12 @@ def _train(extracts, cfg: DepthConfig, out: Path, val, overwrite: bool, time_lim
     with progress_bar(desc="load frames", unit="img", enabled=progress, leave=False) as bar:
         edge_classes = (tuple(FV_CLASSES.index(c) for c in cfg.loss.edge_hinge_classes)
                         if cfg.loss.edge_hinge_weight > 0 else None)
+        propagate = ((cfg.loss.ground_propagate_offsets, cfg.loss.ground_propagate_min_sources,
+                      cfg.loss.ground_propagate_agree_rel) if cfg.loss.ground_propagate_offsets else None)
         data = DepthSamples.from_extracts(extracts, cfg.image_wh, cfg.loss.source_offsets, progress=bar,
                                           labels=cfg.loss.semantic_mask,
                                           geometric=cfg.loss.ground_classes if cfg.loss.ground_weight > 0 else None,
-                                          edge_classes=edge_classes)
+                                          edge_classes=edge_classes, propagate=propagate)
     val_items = _val_frames([Path(v) for v in val]) if val else None
     total = tc.steps or max(1, tc.epochs * math.ceil(len(data) / tc.batch_size))
     torch.manual_seed(tc.seed)
