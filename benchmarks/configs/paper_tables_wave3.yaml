@@ -10,19 +10,20 @@ table1:
   ipm:
     baseline: ipm
     command: skyeye evaluate models/skyeye_lite.onnx /work/data/ex/test --baseline ipm
-  supervised:  # the same towns and budget as the shipped SkyEye row; models/supervised_lite.onnx is now the 18-town
-               # continuation (34.12 held-out, models/README.md), which has no SkyEye row of the same budget to pair with
-    model: "git:d5c8114:models/supervised_lite.onnx"
+  supervised:  # the same network, towns and schedule as the SkyEye row: the 18-town continuation of session 6
+               # (34.12 held-out); the shipped models/supervised_lite.onnx is since the rows-4 shape (36.12, a second
+               # lr cycle on a grown network, models/README.md), which has no SkyEye row of the same budget to pair with
+    model: "git:7168956:models/supervised_lite.onnx"
     labels: gt
-    train: town seeds 11-14, 16-19, 24, 25 (3 000 frames)
-    samples: 19320
-    command: see models/README.md (session-2 4-town run, then --init from it on 10 towns, 2 000 steps)
+    train: town seeds 11-14, 16-19, 24, 25 (session 3, 3 000 frames), then 27-34 (session 6, 5 400 frames in all)
+    samples: 35320
+    command: "ROWS=supervised OUT=/work/runs/s6 bash benchmarks/train_lite_18towns.sh (--init the session-3 10-town run)"
   skyeye:
     model: models/skyeye_lite.onnx
     labels: pseudo
-    train: town seeds 11-14, 16-19, 24, 25 (3 000 frames)
-    samples: 20520
-    command: benchmarks/train_lite_wave3.sh, then the 10-town continuation in models/README.md
+    train: town seeds 11-14, 16-19, 24, 25 (session 3), then 27-34 (5 400 frames in all), pseudolabels with building footprints (building_extrude_m 4)
+    samples: 36520
+    command: "DATA=/work/data/ex_ext4 ROWS=skyeye SKYEYE_INIT=models/skyeye_lite.pt OUT=/work/runs/s8_ext4 bash benchmarks/train_lite_18towns.sh (--init the session-3 10-town model; models/README.md)"
 
 table2:
   percents: [1, 10, 100]
