@@ -59,7 +59,8 @@ def main(argv=None) -> int:
         g_t, lab_t = geo(f.index)
         gt = ex.depth_gt(f.index)
         K = ex.K_of(f.index)
-        carried = [carry_depth(*geo(j), K, relative_T_cami_cam0(fr[j].T_odom_cam, f.T_odom_cam), lab_t) for j in idx]
+        carried = [carry_depth(*geo(j), ex.K_of(j), relative_T_cami_cam0(fr[j].T_odom_cam, f.T_odom_cam), lab_t, K)
+                   for j in idx]
         prop = propagated_depth(carried, a.min_sources, a.agree_rel)
         n += 1
         for c in PROPAGATE_FV:

@@ -121,10 +121,12 @@ class LossConfig:
 
     def __post_init__(self) -> None:
         if self.ground_propagate_offsets:
-            if any(o >= 0 for o in self.ground_propagate_offsets) or self.ground_classes != "geometric":
-                raise ValueError("loss.ground_propagate_offsets must be negative (earlier frames) and needs "
-                                 f"loss.ground_classes: geometric, got {self.ground_propagate_offsets} with "
-                                 f"{self.ground_classes!r}")
+            offs = self.ground_propagate_offsets
+            if (any(o >= 0 for o in offs) or len(set(offs)) != len(offs) or self.ground_classes != "geometric"
+                    or not self.ground_weight > 0):
+                raise ValueError("loss.ground_propagate_offsets must be distinct negative offsets (earlier frames) "
+                                 "and needs loss.ground_classes: geometric with loss.ground_weight > 0, got "
+                                 f"{offs} with {self.ground_classes!r}, weight {self.ground_weight}")
             if not (1 <= self.ground_propagate_min_sources <= len(self.ground_propagate_offsets)
                     and self.ground_propagate_agree_rel > 0):
                 raise ValueError("loss.ground_propagate_min_sources must be in [1, len(offsets)] and "

@@ -183,7 +183,7 @@ def _carried(ex: Extract, fr: list, f: Any, propagate: tuple[tuple[int, ...], in
     offsets, min_sources, agree_rel = propagate
     lab = geo_label(f.index)[1]
     K = ex.K_of(f.index)
-    maps = [carry_depth(*geo_label(j), K, relative_T_cami_cam0(fr[j].T_odom_cam, f.T_odom_cam), lab)
+    maps = [carry_depth(*geo_label(j), ex.K_of(j), relative_T_cami_cam0(fr[j].T_odom_cam, f.T_odom_cam), lab, K)
             for j in (f.index + o for o in offsets) if 0 <= j < len(fr) and fr[j].scene == f.scene]
     if len(maps) < min_sources:
         return np.zeros(lab.shape, np.float32)

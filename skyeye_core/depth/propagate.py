@@ -27,16 +27,18 @@ PROPAGATE_FV: tuple[int, ...] = tuple(FV_CLASSES.index(n) for n in ("building", 
 _MAX_HALF_PX = 4  # splat half-size cap: a point covers at most 9x9 pixels
 
 
-def carry_depth(depth_src_m: np.ndarray, labels_src: np.ndarray, K: np.ndarray, T_tgt_src: np.ndarray,
-                labels_tgt: np.ndarray, classes: tuple[int, ...] = PROPAGATE_FV) -> np.ndarray:
+def carry_depth(depth_src_m: np.ndarray, labels_src: np.ndarray, K_src: np.ndarray, T_tgt_src: np.ndarray,
+                labels_tgt: np.ndarray, K_tgt: np.ndarray | None = None,
+                classes: tuple[int, ...] = PROPAGATE_FV) -> np.ndarray:
     """One earlier frame's depth in the target frame (nearest point per pixel, class-consistent).
 
     Args:
         depth_src_m: (H, W) z-depth of the source frame in metres (0 = none), e.g. its geometric depth.
         labels_src: (H, W) uint8 FV labels of the source frame.
-        K: (3, 3) intrinsics of both frames (same camera, same size).
+        K_src: (3, 3) intrinsics of the source frame (the size of ``depth_src_m``).
         T_tgt_src: (4, 4) carries source-camera points into the target camera (``relative_T_cami_cam0(src, tgt)``).
         labels_tgt: (H, W) uint8 FV labels of the target frame.
+        K_tgt: (3, 3) intrinsics of the target frame (the size of ``labels_tgt``); None = ``K_src``.
         classes: FV ids that are carried.
     Returns:
         (H, W) float32 z-depth in the target camera, metres; 0 where no point of the source lands.
@@ -48,13 +50,14 @@ def carry_depth(depth_src_m: np.ndarray, labels_src: np.ndarray, K: np.ndarray, 
     if vs.size == 0:
         return out
     z_s = depth_src_m[vs, us].astype(np.float64)
-    Kinv = np.linalg.inv(np.asarray(K, np.float64))
+    K_tgt = K_src if K_tgt is None else K_tgt
+    Kinv = np.linalg.inv(np.asarray(K_src, np.float64))
     rays = np.stack([us, vs, np.ones_like(us)], axis=1).astype(np.float64) @ Kinv.T
     p = (rays * z_s[:, None]) @ T_tgt_src[:3, :3].T + T_tgt_src[:3, 3]
     z_t = p[:, 2]
     ok = z_t > 0.1
     p, z_t, z_s, cls = p[ok], z_t[ok], z_s[ok], labels_src[vs[ok], us[ok]]
-    uvw = p @ np.asarray(K, np.float64).T
+    uvw = p @ np.asarray(K_tgt, np.float64).T
     u = np.rint(uvw[:, 0] / z_t).astype(np.int64)
     v = np.rint(uvw[:, 1] / z_t).astype(np.int64)
     half = np.clip(np.floor(0.5 * z_s / z_t + 0.25), 0, _MAX_HALF_PX).astype(np.int64)  # side ~ magnification
@@ -84,8 +87,9 @@ def propagated_depth(carried: list[np.ndarray], min_sources: int = 2, agree_rel:
     Returns:
         (H, W) float32 metres, the median of the agreeing sources; 0 where fewer than ``min_sources`` agree.
     """
-    if not carried:
-        raise ValueError("propagated_depth: no carried depth maps")
+    if not carried or min_sources < 1 or not agree_rel > 0:
+        raise ValueError(f"propagated_depth: need carried maps, min_sources >= 1 and agree_rel > 0, got "
+                         f"{len(carried)} maps, {min_sources}, {agree_rel}")
     z = np.stack(carried).astype(np.float32)
     z = np.where(z > 0, z, np.nan)
     count = np.sum(np.isfinite(z), axis=0)

@@ -1,5 +1,7 @@
 """Geometric depth carried from an earlier frame by odometry (skyeye_core.depth.propagate): known pixels and depths."""
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -26,6 +28,19 @@ def test_a_point_10m_ahead_lands_at_5m_on_its_pixel_splatted_by_the_magnificatio
     # now 5 m ahead, 1 m right: u = 50 + 100 * 1 / 5 = 70; twice as near -> a 3x3 square (half-size 1)
     assert out[40, 70] == pytest.approx(5.0)
     assert np.count_nonzero(out) == 9 and np.all(out[39:42, 69:72] == pytest.approx(5.0))
+
+
+def test_a_turn_and_a_drive_move_the_point_by_the_rotation_then_the_translation():
+    yaw = np.deg2rad(10.0)  # about the optical y axis (down): x' = cos x + sin z, z' = -sin x + cos z
+    R = np.array([[np.cos(yaw), 0, np.sin(yaw)], [0, 1, 0], [-np.sin(yaw), 0, np.cos(yaw)]])
+    d, lab = _one_point(50, 40, 10.0)  # on the optical axis, 10 m ahead
+    out = carry_depth(d, lab, K, make_T(R, np.array([0.0, 0.0, -5.0])), np.full((H, W), CAR, np.uint8))
+    x, z = 10 * np.sin(yaw), 10 * np.cos(yaw) - 5.0  # (1.74, 4.85): u = 50 + 100 * x / z = 85.8 -> 86
+    assert out[40, 86] == pytest.approx(z, rel=1e-6) and out[40, 14] == 0  # R.T would land it at u 14
+    # another target camera (twice the size): the same point on the pixel of its own intrinsics
+    K2 = np.array([[200.0, 0, 100], [0, 200.0, 80], [0, 0, 1]])
+    out2 = carry_depth(d, lab, K, make_T(R, np.array([0.0, 0.0, -5.0])), np.full((2 * H, 2 * W), CAR, np.uint8), K2)
+    assert out2[80, int(np.rint(100 + 200 * x / z))] == pytest.approx(z, rel=1e-6)
 
 
 def test_a_point_keeps_no_depth_on_a_pixel_of_another_class_or_outside_the_classes():
@@ -98,3 +113,20 @@ def test_training_samples_carry_the_cut_cars_depth_from_the_frames_that_saw_it_s
     road_px = (slice(75, 80), slice(0, 40))
     assert np.array_equal(g[road_px], g_plain[road_px])  # the frame's own geometric depth stays
     assert np.array_equal(carried.geo[0].numpy(), plain.geo[0].numpy())  # frame 1: one earlier frame, not enough
+
+
+@pytest.mark.parametrize("loss, what", [({"ground_propagate_offsets": [2]}, "negative"),
+                                        ({"ground_propagate_offsets": [-2, -2]}, "distinct"),
+                                        ({"ground_propagate_offsets": [-2], "ground_weight": 0.0}, "ground_weight"),
+                                        ({"ground_propagate_offsets": [-2], "ground_classes": "flat"}, "geometric"),
+                                        ({"ground_propagate_offsets": [-2, -4], "ground_propagate_min_sources": 3},
+                                         "min_sources")])
+def test_the_profile_rejects_offsets_that_cannot_carry_anything(loss, what):
+    from skyeye_core.depth.config import depth_config_from_dict, depth_config_to_dict, load_depth_profile
+
+    d = depth_config_to_dict(load_depth_profile("lite"))
+    d["loss"].update(loss)
+    with pytest.raises(Exception, match=what):
+        depth_config_from_dict(d)
+    ok = depth_config_to_dict(load_depth_profile(Path(__file__).resolve().parents[3] / "benchmarks/configs/depth_lite_propagate.yaml"))
+    assert depth_config_from_dict(ok).loss.ground_propagate_offsets == (-2, -4, -6, -8, -10)
