@@ -25,7 +25,7 @@ from .dataset import load_resized_rgb
 
 __all__ = ["predict_depth", "checkpoint_digest", "default_checkpoint", "resolve_checkpoint", "TRAIN_COMMAND"]
 
-TRAIN_COMMAND = ("skyeye train-depth EXTRACT_DIR --out models/depth_lite.pt --time-limit-min 40 "
+TRAIN_COMMAND = ("skyeye train-depth EXTRACT_DIR --size 352x96 --threads 2 --out models/depth_lite.pt "
                  "(any extract directories with FV labels; see models/README.md)")
 
 

@@ -1,7 +1,5 @@
 """Geometric depth carried from an earlier frame by odometry (skyeye_core.depth.propagate): known pixels and depths."""
 
-from pathlib import Path
-
 import numpy as np
 import pytest
 
@@ -125,8 +123,7 @@ def test_the_profile_rejects_offsets_that_cannot_carry_anything(loss, what):
     from skyeye_core.depth.config import depth_config_from_dict, depth_config_to_dict, load_depth_profile
 
     d = depth_config_to_dict(load_depth_profile("lite"))
-    d["loss"].update(loss)
+    d["loss"].update({"ground_propagate_offsets": [], **loss})
     with pytest.raises(Exception, match=what):
         depth_config_from_dict(d)
-    ok = depth_config_to_dict(load_depth_profile(Path(__file__).resolve().parents[3] / "benchmarks/configs/depth_lite_propagate.yaml"))
-    assert depth_config_from_dict(ok).loss.ground_propagate_offsets == (-2, -4, -6, -8, -10)
+    assert load_depth_profile("lite").loss.ground_propagate_offsets == (-2, -4, -6, -8, -10)  # the lite default
