@@ -92,7 +92,7 @@ class LossConfig:
         ground_propagate_offsets: earlier frames (negative extract index offsets, same scene) whose geometric depth
             of building / vegetation / car / truck is carried into the target by odometry where the target has
             none of its own (:mod:`skyeye_core.depth.propagate`: near objects whose ground contact left the image);
-            needs ``ground_classes: geometric``; empty = off.
+            applies only with ``ground_classes: geometric`` and ``ground_weight > 0`` (the term it feeds); empty = off.
         ground_propagate_min_sources: earlier frames that must land on a pixel and agree for it to keep a depth.
         ground_propagate_agree_rel: their relative agreement with the median (moving objects disagree).
     """
@@ -122,11 +122,9 @@ class LossConfig:
     def __post_init__(self) -> None:
         if self.ground_propagate_offsets:
             offs = self.ground_propagate_offsets
-            if (any(o >= 0 for o in offs) or len(set(offs)) != len(offs) or self.ground_classes != "geometric"
-                    or not self.ground_weight > 0):
-                raise ValueError("loss.ground_propagate_offsets must be distinct negative offsets (earlier frames) "
-                                 "and needs loss.ground_classes: geometric with loss.ground_weight > 0, got "
-                                 f"{offs} with {self.ground_classes!r}, weight {self.ground_weight}")
+            if any(o >= 0 for o in offs) or len(set(offs)) != len(offs):
+                raise ValueError(f"loss.ground_propagate_offsets must be distinct negative offsets (earlier frames), "
+                                 f"got {offs}")
             if not (1 <= self.ground_propagate_min_sources <= len(self.ground_propagate_offsets)
                     and self.ground_propagate_agree_rel > 0):
                 raise ValueError("loss.ground_propagate_min_sources must be in [1, len(offsets)] and "

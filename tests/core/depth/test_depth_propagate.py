@@ -115,8 +115,6 @@ def test_training_samples_carry_the_cut_cars_depth_from_the_frames_that_saw_it_s
 
 @pytest.mark.parametrize("loss, what", [({"ground_propagate_offsets": [2]}, "negative"),
                                         ({"ground_propagate_offsets": [-2, -2]}, "distinct"),
-                                        ({"ground_propagate_offsets": [-2], "ground_weight": 0.0}, "ground_weight"),
-                                        ({"ground_propagate_offsets": [-2], "ground_classes": "flat"}, "geometric"),
                                         ({"ground_propagate_offsets": [-2, -4], "ground_propagate_min_sources": 3},
                                          "min_sources")])
 def test_the_profile_rejects_offsets_that_cannot_carry_anything(loss, what):
@@ -127,3 +125,6 @@ def test_the_profile_rejects_offsets_that_cannot_carry_anything(loss, what):
     with pytest.raises(Exception, match=what):
         depth_config_from_dict(d)
     assert load_depth_profile("lite").loss.ground_propagate_offsets == (-2, -4, -6, -8, -10)  # the lite default
+    d["loss"].update({"ground_propagate_offsets": [-2, -4], "ground_propagate_min_sources": 2, "ground_weight": 0.0,
+                      "ground_classes": "flat"})
+    assert depth_config_from_dict(d).loss.ground_weight == 0.0  # the term off: nothing to carry, not an error
