@@ -25,8 +25,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from skyeye_core.classes import FV_CLASSES  # noqa: E402
 from skyeye_core.data.extract import Extract  # noqa: E402
 from skyeye_core.depth.geometric import geometric_depth  # noqa: E402
-from skyeye_core.depth.propagate import PROPAGATE_FV, carry_depth, propagated_depth  # noqa: E402
-from skyeye_core.geometry.frames import relative_T_cami_cam0  # noqa: E402
+from skyeye_core.depth.propagate import PROPAGATE_FV, carried_into  # noqa: E402
 
 
 def main(argv=None) -> int:
@@ -58,10 +57,7 @@ def main(argv=None) -> int:
             continue
         g_t, lab_t = geo(f.index)
         gt = ex.depth_gt(f.index)
-        K = ex.K_of(f.index)
-        carried = [carry_depth(*geo(j), ex.K_of(j), relative_T_cami_cam0(fr[j].T_odom_cam, f.T_odom_cam), lab_t, K)
-                   for j in idx]
-        prop = propagated_depth(carried, a.min_sources, a.agree_rel)
+        prop = carried_into(ex, f.index, geo, tuple(offs), a.min_sources, a.agree_rel)
         n += 1
         for c in PROPAGATE_FV:
             base = (lab_t == c) & (gt > 0) & (gt <= 50)
@@ -79,7 +75,7 @@ def main(argv=None) -> int:
                         s["abs_rel_sum"] += float(r.sum())
                         s["delta1"] += int((np.maximum(prop[hit] / gt[hit], gt[hit] / prop[hit]) < 1.25).sum())
         for j in list(geo_cache):
-            if j < f.index + min(offs) :
+            if j < f.index + min(offs):
                 del geo_cache[j]
     out = {"extract": a.extract, "frames": n, "offsets": offs, "min_sources": a.min_sources, "agree_rel": a.agree_rel,
            "wall_s": round(time.time() - t0, 1), "load_average": os.getloadavg(), "machine": platform.processor() or platform.machine(),

@@ -85,20 +85,23 @@ class DepthSamples:
             InputError: no frame of the extracts has all its source frames, or labels are needed and missing.
         """
         from .geometric import FLAT_FV, bottom_edge_bound, geometric_depth
+        from .propagate import carried_into
 
         imgs: list[np.ndarray] = []
         tgt, srcs, Ks, Ts, names, labs, geos, edges = [], [], [], [], [], [], [], []
         flat_lut = np.zeros(256, bool)
         flat_lut[list(FLAT_FV)] = True
         need_lab = labels or geometric is not None or edge_classes is not None
+        reach = min(propagate[0]) if propagate else 0  # the earliest frame a target looks back to
         for p in paths:
             ex = Extract(p)
             slot: dict[int, int] = {}
             geo_of: dict[int, tuple[np.ndarray, np.ndarray]] = {}  # frame -> (geometric depth, label), recent only
 
-            def geo_label(i: int, ex: Extract = ex, geo_of: dict = geo_of) -> tuple[np.ndarray, np.ndarray]:
+            def geo_label(i: int, lab_i: np.ndarray | None = None, ex: Extract = ex,
+                          geo_of: dict = geo_of) -> tuple[np.ndarray, np.ndarray]:
                 if i not in geo_of:
-                    lab_i = ex.fv_semantic(i)
+                    lab_i = ex.fv_semantic(i) if lab_i is None else lab_i
                     if lab_i is None:
                         raise InputError(f"{ex.path('fv_semantic', i)}: missing; the ground-plane term needs the FV "
                                          "label of every training frame and of the earlier frames it carries")
@@ -127,14 +130,12 @@ class DepthSamples:
                     if labels:
                         labs.append(small)
                     if geometric is not None:
-                        if f.index not in geo_of:
-                            geo_of[f.index] = (geometric_depth(lab, ex.K_of(f.index), ex.T_base_cam), lab)
-                        g = geo_of[f.index][0]
+                        g = geo_label(f.index, lab)[0]
                         if geometric == "flat":
                             g = np.where(flat_lut[lab], g, 0.0)
                         elif propagate is not None:
-                            g = np.where(g > 0, g, _carried(ex, fr, f, propagate, geo_label))
-                        for j in [j for j in geo_of if j < f.index + min(propagate[0] if propagate else (0,))]:
+                            g = np.where(g > 0, g, carried_into(ex, f.index, geo_label, *propagate))
+                        for j in [j for j in geo_of if j < f.index + reach]:  # no later target needs them
                             del geo_of[j]
                         geos.append(cv2.resize(g, tuple(image_wh), interpolation=cv2.INTER_NEAREST).astype(np.float16))
                     if edge_classes is not None:
@@ -174,20 +175,6 @@ class DepthSamples:
         if self.edge is not None:
             out["edge"] = self.edge[ids].float()
         return out
-
-
-def _carried(ex: Extract, fr: list, f: Any, propagate: tuple[tuple[int, ...], int, float], geo_label: Any) -> np.ndarray:
-    """(H, W) float32 metres carried into frame ``f`` from its earlier frames (0 = none; :mod:`.propagate`)."""
-    from .propagate import carry_depth, propagated_depth
-
-    offsets, min_sources, agree_rel = propagate
-    lab = geo_label(f.index)[1]
-    K = ex.K_of(f.index)
-    maps = [carry_depth(*geo_label(j), ex.K_of(j), relative_T_cami_cam0(fr[j].T_odom_cam, f.T_odom_cam), lab, K)
-            for j in (f.index + o for o in offsets) if 0 <= j < len(fr) and fr[j].scene == f.scene]
-    if len(maps) < min_sources:
-        return np.zeros(lab.shape, np.float32)
-    return propagated_depth(maps, min_sources, agree_rel)
 
 
 DYNAMIC_FV: tuple[int, ...] = tuple(FV_CLASSES.index(n) for n in ("person", "two_wheeler", "car", "truck"))

@@ -17,11 +17,15 @@ covers twice the pixels), so approaching objects come out without holes. Pixel c
 
 from __future__ import annotations
 
+from collections.abc import Callable
+from typing import Any
+
 import numpy as np
 
 from ..classes import FV_CLASSES
+from ..geometry import relative_T_cami_cam0
 
-__all__ = ["PROPAGATE_FV", "carry_depth", "propagated_depth"]
+__all__ = ["PROPAGATE_FV", "carry_depth", "propagated_depth", "carried_into"]
 
 PROPAGATE_FV: tuple[int, ...] = tuple(FV_CLASSES.index(n) for n in ("building", "vegetation", "car", "truck"))
 _MAX_HALF_PX = 4  # splat half-size cap: a point covers at most 9x9 pixels
@@ -107,3 +111,25 @@ def propagated_depth(carried: list[np.ndarray], min_sources: int = 2, agree_rel:
     vals[good] = med_agree
     out[enough] = vals
     return out
+
+
+def carried_into(ex: Any, index: int, geo_label: Callable[[int], tuple[np.ndarray, np.ndarray]],
+                 offsets: tuple[int, ...], min_sources: int = 2, agree_rel: float = 0.1) -> np.ndarray:
+    """The consistent depth carried into frame ``index`` of extract ``ex`` from its frames at ``offsets``.
+
+    Args:
+        ex: a :class:`skyeye_core.data.extract.Extract` (its frames' scenes and odometry poses, ``K_of``).
+        geo_label: frame index -> ``(geometric depth (H, W) metres, FV labels (H, W))`` at the extract's size.
+        offsets: earlier frames (negative offsets); those outside the extract or the frame's scene are skipped.
+    Returns:
+        (H, W) float32 metres (:func:`propagated_depth`); 0 everywhere when fewer than ``min_sources`` frames exist.
+    """
+    fr = ex.frames
+    f = fr[index]
+    lab = geo_label(index)[1]
+    maps = [carry_depth(*geo_label(j), ex.K_of(j), relative_T_cami_cam0(fr[j].T_odom_cam, f.T_odom_cam), lab,
+                        ex.K_of(index))
+            for j in (index + o for o in offsets) if 0 <= j < len(fr) and fr[j].scene == f.scene]
+    if len(maps) < min_sources:
+        return np.zeros(lab.shape, np.float32)
+    return propagated_depth(maps, min_sources, agree_rel)

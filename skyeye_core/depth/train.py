@@ -148,8 +148,7 @@ def _train(extracts, cfg: DepthConfig, out: Path, val, overwrite: bool, time_lim
         edge_classes = (tuple(FV_CLASSES.index(c) for c in cfg.loss.edge_hinge_classes)
                         if cfg.loss.edge_hinge_weight > 0 else None)
         propagate = ((cfg.loss.ground_propagate_offsets, cfg.loss.ground_propagate_min_sources,
-                      cfg.loss.ground_propagate_agree_rel)
-                     if cfg.loss.ground_propagate_offsets and cfg.loss.ground_classes == "geometric" else None)
+                      cfg.loss.ground_propagate_agree_rel) if cfg.loss.ground_propagate_offsets else None)
         data = DepthSamples.from_extracts(extracts, cfg.image_wh, cfg.loss.source_offsets, progress=bar,
                                           labels=cfg.loss.semantic_mask,
                                           geometric=cfg.loss.ground_classes if cfg.loss.ground_weight > 0 else None,
