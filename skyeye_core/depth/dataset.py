@@ -8,7 +8,9 @@ held in memory as uint8 (a 352x96 frame is 100 kB).
 
 from __future__ import annotations
 
+import multiprocessing as mp
 from collections.abc import Iterable
+from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -69,7 +71,8 @@ class DepthSamples:
                       progress: Any = None,
                       labels: bool = False, geometric: str | None = None,
                       edge_classes: tuple[int, ...] | None = None,
-                      propagate: tuple[tuple[int, ...], int, float] | None = None) -> DepthSamples:
+                      propagate: tuple[tuple[int, ...], int, float] | None = None,
+                      workers: int = 1) -> DepthSamples:
         """Collect every frame whose source frames exist in the same scene.
 
         Args:
@@ -81,84 +84,38 @@ class DepthSamples:
             propagate: ``(offsets, min_sources, agree_rel)``: with ``geometric="geometric"``, fill the target's
                 pixels without geometric depth with the consistent depth carried from the earlier frames at
                 ``offsets`` of the same scene (:mod:`.propagate`; frames before the scene's start are skipped).
+            workers: processes reading the extracts (one extract per process, the largest first); the samples
+                are the same, in the same order, for any number. With more than one, ``progress`` advances by
+                whole extracts.
         Raises:
             InputError: no frame of the extracts has all its source frames, or labels are needed and missing.
         """
-        from .geometric import FLAT_FV, bottom_edge_bound, geometric_depth
-        from .propagate import carried_into
-
-        imgs: list[np.ndarray] = []
-        tgt, srcs, Ks, Ts, names, labs, geos, edges = [], [], [], [], [], [], [], []
-        flat_lut = np.zeros(256, bool)
-        flat_lut[list(FLAT_FV)] = True
-        need_lab = labels or geometric is not None or edge_classes is not None
-        reach = min(propagate[0]) if propagate else 0  # the earliest frame a target looks back to
-        for p in paths:
-            ex = Extract(p)
-            slot: dict[int, int] = {}
-            geo_of: dict[int, tuple[np.ndarray, np.ndarray]] = {}  # frame -> (geometric depth, label), recent only
-
-            def geo_label(i: int, lab_i: np.ndarray | None = None, ex: Extract = ex,
-                          geo_of: dict = geo_of) -> tuple[np.ndarray, np.ndarray]:
-                if i not in geo_of:
-                    lab_i = ex.fv_semantic(i) if lab_i is None else lab_i
-                    if lab_i is None:
-                        raise InputError(f"{ex.path('fv_semantic', i)}: missing; the ground-plane term needs the FV "
-                                         "label of every training frame and of the earlier frames it carries")
-                    geo_of[i] = (geometric_depth(lab_i, ex.K_of(i), ex.T_base_cam), lab_i)
-                return geo_of[i]
-
-            def get(i: int, ex: Extract = ex, slot: dict[int, int] = slot) -> int:
-                if i not in slot:
-                    slot[i] = len(imgs)
-                    imgs.append(load_resized_rgb(ex, i, image_wh).transpose(2, 0, 1))
-                    if progress is not None:
-                        progress.update(1)
-                return slot[i]
-
-            fr = ex.frames
-            for f in fr:
-                idx = [f.index + o for o in offsets]
-                if any(j < 0 or j >= len(fr) or fr[j].scene != f.scene for j in idx):
-                    continue
-                if need_lab:
-                    lab = ex.fv_semantic(f.index)
-                    if lab is None:
-                        raise InputError(f"{ex.path('fv_semantic', f.index)}: missing; the semantic mask and the "
-                                         "ground-plane term need the FV label of every training frame")
-                    small = cv2.resize(lab, tuple(image_wh), interpolation=cv2.INTER_NEAREST)
-                    if labels:
-                        labs.append(small)
-                    if geometric is not None:
-                        g = geo_label(f.index, lab)[0]
-                        if geometric == "flat":
-                            g = np.where(flat_lut[lab], g, 0.0)
-                        elif propagate is not None:
-                            g = np.where(g > 0, g, carried_into(ex, f.index, geo_label, *propagate))
-                        for j in [j for j in geo_of if j < f.index + reach]:  # no later target needs them
-                            del geo_of[j]
-                        geos.append(cv2.resize(g, tuple(image_wh), interpolation=cv2.INTER_NEAREST).astype(np.float16))
-                    if edge_classes is not None:
-                        K_small = resize_intrinsics(ex.K_of(f.index), ex.image_wh, image_wh)
-                        edges.append(bottom_edge_bound(small, K_small, ex.T_base_cam, edge_classes).astype(np.float16))
-                tgt.append(get(f.index))
-                srcs.append([get(j) for j in idx])
-                Ks.append(resize_intrinsics(ex.K_of(f.index), ex.image_wh, image_wh))
-                Ts.append([relative_T_cami_cam0(f.T_odom_cam, fr[j].T_odom_cam) for j in idx])
-                names.append(f"{ex.root}:{f.index}")
-        if not tgt:
+        paths = [Path(p) for p in paths]
+        opts = dict(image_wh=tuple(image_wh), offsets=tuple(offsets), labels=labels, geometric=geometric,
+                    edge_classes=edge_classes, propagate=propagate)
+        if workers > 1 and len(paths) > 1:
+            parts = _collect_parallel(paths, opts, workers, progress)
+        else:
+            parts = [_collect_extract(p, **opts, progress=progress) for p in paths]
+        if not any(len(part["tgt"]) for part in parts):
             raise InputError(f"{', '.join(map(str, paths))}: no frame has its source frames {list(offsets)} in the same scene; "
                              "expected consecutive frames (is the extract too short or --every too large?)")
+        parts = [part for part in parts if len(part["tgt"])]
+        base = np.cumsum([0] + [len(part["imgs"]) for part in parts[:-1]])  # each extract's first image slot
+
+        def cat(key: str) -> np.ndarray:
+            return np.concatenate([part[key] for part in parts])
+
         return cls(
-            images=torch.from_numpy(np.stack(imgs)),
-            targets=torch.tensor(tgt, dtype=torch.long),
-            sources=torch.tensor(srcs, dtype=torch.long),
-            K=torch.tensor(np.array(Ks), dtype=torch.float32),
-            T_src_tgt=torch.tensor(np.array(Ts), dtype=torch.float32),
-            names=names,
-            labels=torch.from_numpy(np.stack(labs)) if labels else None,
-            geo=torch.from_numpy(np.stack(geos))[:, None] if geometric is not None else None,
-            edge=torch.from_numpy(np.stack(edges))[:, None] if edge_classes is not None else None,
+            images=torch.from_numpy(cat("imgs")),
+            targets=torch.from_numpy(np.concatenate([part["tgt"] + b for part, b in zip(parts, base)])),
+            sources=torch.from_numpy(np.concatenate([part["srcs"] + b for part, b in zip(parts, base)])),
+            K=torch.from_numpy(cat("Ks")),
+            T_src_tgt=torch.from_numpy(cat("Ts")),
+            names=[n for part in parts for n in part["names"]],
+            labels=torch.from_numpy(cat("labs")) if labels else None,
+            geo=torch.from_numpy(cat("geos"))[:, None] if geometric is not None else None,
+            edge=torch.from_numpy(cat("edges"))[:, None] if edge_classes is not None else None,
         )
 
     def batch(self, ids: torch.Tensor) -> dict[str, torch.Tensor]:
@@ -229,3 +186,96 @@ def colour_jitter(images: torch.Tensor, amount: float, gen: torch.Generator) -> 
     grey = x.mean(dim=1, keepdim=True)
     x = (x - grey) * draw() + grey
     return x.clamp(0, 1)
+
+
+def _collect_extract(path: Path, image_wh: tuple[int, int], offsets: tuple[int, ...], labels: bool,
+                     geometric: str | None, edge_classes: tuple[int, ...] | None,
+                     propagate: tuple[tuple[int, ...], int, float] | None, progress: Any = None) -> dict[str, Any]:
+    """The samples of one extract as numpy arrays (``tgt`` / ``srcs`` index its own ``imgs``); see
+    :meth:`DepthSamples.from_extracts` for the arguments. Keys: ``imgs (N, 3, H, W) uint8``, ``tgt (M,) int64``,
+    ``srcs (M, S) int64``, ``Ks (M, 3, 3) float32``, ``Ts (M, S, 4, 4) float32``, ``names``, ``labs (M, H, W) uint8``,
+    ``geos (M, H, W) float16``, ``edges (M, H, W) float16`` (the last three empty when not asked for)."""
+    from .geometric import FLAT_FV, bottom_edge_bound, geometric_depth
+    from .propagate import carried_into
+
+    W, H = image_wh
+    imgs: list[np.ndarray] = []
+    tgt, srcs, Ks, Ts, names, labs, geos, edges = [], [], [], [], [], [], [], []
+    flat_lut = np.zeros(256, bool)
+    flat_lut[list(FLAT_FV)] = True
+    need_lab = labels or geometric is not None or edge_classes is not None
+    reach = min(propagate[0]) if propagate else 0  # the earliest frame a target looks back to
+    ex = Extract(path)
+    slot: dict[int, int] = {}
+    geo_of: dict[int, tuple[np.ndarray, np.ndarray]] = {}  # frame -> (geometric depth, label), recent only
+
+    def geo_label(i: int, lab_i: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+        if i not in geo_of:
+            lab_i = ex.fv_semantic(i) if lab_i is None else lab_i
+            if lab_i is None:
+                raise InputError(f"{ex.path('fv_semantic', i)}: missing; the ground-plane term needs the FV "
+                                 "label of every training frame and of the earlier frames it carries")
+            geo_of[i] = (geometric_depth(lab_i, ex.K_of(i), ex.T_base_cam), lab_i)
+        return geo_of[i]
+
+    def get(i: int) -> int:
+        if i not in slot:
+            slot[i] = len(imgs)
+            imgs.append(load_resized_rgb(ex, i, image_wh).transpose(2, 0, 1))
+            if progress is not None:
+                progress.update(1)
+        return slot[i]
+
+    fr = ex.frames
+    for f in fr:
+        idx = [f.index + o for o in offsets]
+        if any(j < 0 or j >= len(fr) or fr[j].scene != f.scene for j in idx):
+            continue
+        if need_lab:
+            lab = ex.fv_semantic(f.index)
+            if lab is None:
+                raise InputError(f"{ex.path('fv_semantic', f.index)}: missing; the semantic mask and the "
+                                 "ground-plane term need the FV label of every training frame")
+            small = cv2.resize(lab, tuple(image_wh), interpolation=cv2.INTER_NEAREST)
+            if labels:
+                labs.append(small)
+            if geometric is not None:
+                g = geo_label(f.index, lab)[0]
+                if geometric == "flat":
+                    g = np.where(flat_lut[lab], g, 0.0)
+                elif propagate is not None:
+                    g = np.where(g > 0, g, carried_into(ex, f.index, geo_label, *propagate))
+                for j in [j for j in geo_of if j < f.index + reach]:  # no later target needs them
+                    del geo_of[j]
+                geos.append(cv2.resize(g, tuple(image_wh), interpolation=cv2.INTER_NEAREST).astype(np.float16))
+            if edge_classes is not None:
+                K_small = resize_intrinsics(ex.K_of(f.index), ex.image_wh, image_wh)
+                edges.append(bottom_edge_bound(small, K_small, ex.T_base_cam, edge_classes).astype(np.float16))
+        tgt.append(get(f.index))
+        srcs.append([get(j) for j in idx])
+        Ks.append(resize_intrinsics(ex.K_of(f.index), ex.image_wh, image_wh))
+        Ts.append([relative_T_cami_cam0(f.T_odom_cam, fr[j].T_odom_cam) for j in idx])
+        names.append(f"{ex.root}:{f.index}")
+    S = len(offsets)
+
+    def stack(xs: list, shape: tuple, dtype) -> np.ndarray:
+        return np.stack(xs).astype(dtype, copy=False) if xs else np.zeros((0, *shape), dtype)
+
+    return {"imgs": stack(imgs, (3, H, W), np.uint8), "tgt": np.asarray(tgt, np.int64),
+            "srcs": np.asarray(srcs, np.int64).reshape(-1, S), "Ks": stack(Ks, (3, 3), np.float32),
+            "Ts": stack(Ts, (S, 4, 4), np.float32), "names": names, "labs": stack(labs, (H, W), np.uint8),
+            "geos": stack(geos, (H, W), np.float16), "edges": stack(edges, (H, W), np.float16)}
+
+
+def _collect_parallel(paths: list[Path], opts: dict, workers: int, progress: Any) -> list[dict[str, Any]]:
+    """:func:`_collect_extract` of every path in ``min(workers, len(paths))`` spawned processes, the extracts with
+    the most frames first; the parts come back in the order of ``paths``."""
+    order = sorted(range(len(paths)), key=lambda k: -len(Extract(paths[k]).frames))
+    parts: list[dict[str, Any] | None] = [None] * len(paths)
+    with ProcessPoolExecutor(min(workers, len(paths)), mp_context=mp.get_context("spawn")) as pool:
+        futs = {pool.submit(_collect_extract, paths[k], **opts): k for k in order}
+        for fut in as_completed(futs):
+            parts[futs[fut]] = part = fut.result()
+            if progress is not None:
+                progress.update(len(part["imgs"]))
+    return parts  # type: ignore[return-value]

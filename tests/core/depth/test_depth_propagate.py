@@ -2,6 +2,7 @@
 
 import numpy as np
 import pytest
+import torch
 
 from skyeye_core.classes import FV_CLASSES
 from skyeye_core.depth.propagate import carry_depth, propagated_depth
@@ -128,3 +129,24 @@ def test_the_profile_rejects_offsets_that_cannot_carry_anything(loss, what):
     d["loss"].update({"ground_propagate_offsets": [-2, -4], "ground_propagate_min_sources": 2, "ground_weight": 0.0,
                       "ground_classes": "flat"})
     assert depth_config_from_dict(d).loss.ground_weight == 0.0  # the term off: nothing to carry, not an error
+
+
+def test_two_loading_processes_give_the_serial_samples_in_the_order_of_the_extracts(tmp_path):
+    from skyeye_core.data import ArrayFrame, Extract, write_extract
+    from skyeye_core.depth.dataset import DepthSamples
+
+    a = _car_world_extract(tmp_path / "a")
+    longer = Extract(a)  # a second extract with more frames, so the larger-first order differs from the given one
+    frames = [ArrayFrame(stamp_ns=k * 100_000_000, T_odom_cam=longer.frames[k % 4].T_odom_cam,
+                         rgb=np.full((H, W, 3), 10 * k, np.uint8), fv_labels=longer.fv_semantic(k % 4))
+              for k in range(6)]
+    b = write_extract(tmp_path / "b", longer.K_of(0), longer.T_base_cam, frames)
+    kw = dict(image_wh=(W, H), offsets=(-1, 1), labels=True, geometric="geometric", propagate=((-1, -2), 2, 0.1))
+    serial = DepthSamples.from_extracts([a, b], **kw)
+    parallel = DepthSamples.from_extracts([a, b], **kw, workers=2)
+    assert parallel.names == serial.names and len(serial) == 2 + 4
+    for key in ("images", "targets", "sources", "K", "T_src_tgt", "labels", "geo"):
+        assert torch.equal(getattr(parallel, key), getattr(serial, key)), key
+    # the second extract's samples index its own images: target of b's frame 1 is the frame whose pixels are 10
+    first_b = serial.names.index(f"{Extract(b).root}:1")
+    assert int(serial.images[serial.targets[first_b]].float().mean()) == 10
