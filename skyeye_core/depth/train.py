@@ -29,6 +29,7 @@ from .dataset import DepthSamples, colour_jitter, flip_batch, load_resized_rgb, 
 from .losses import depth_loss
 from .metrics import depth_metrics
 from .network import build_depth_net
+from .predict import checkpoint_digest
 
 __all__ = ["TrainResult", "train_depth", "curve_path"]
 
@@ -84,7 +85,8 @@ def _validate(net, cfg: DepthConfig, val) -> dict:
 def train_depth(extracts: Sequence[str | Path], profile: str | Path | DepthConfig, out: str | Path, steps: int | None = None,
                 val: list | None = None, overwrite: bool = False, num_threads: int | None = None,
                 time_limit_s: float | None = None, progress: bool = True,
-                log: Callable[[str], object] = print, image_wh: tuple[int, int] | None = None) -> TrainResult:
+                log: Callable[[str], object] = print, image_wh: tuple[int, int] | None = None,
+                init: str | Path | None = None) -> TrainResult:
     """Train the depth network on the frames of ``extracts`` and save it to ``out``.
 
     Args:
@@ -98,6 +100,11 @@ def train_depth(extracts: Sequence[str | Path], profile: str | Path | DepthConfi
         num_threads: torch threads (default ``train.num_threads``; 0 = torch's default).
         time_limit_s: stop after this much training time in this call (checkpoint saved, not
             complete: the same command continues later).
+        init: a depth checkpoint of the same network (encoder, decoder, depth range) whose weights start a new
+            run (a fresh optimizer and schedule; e.g. the shipped ``models/depth_lite.pt`` on a new machine).
+            Ignored when ``out`` is resumed.
+    Raises:
+        InputError: unreadable or incompatible ``init`` (names the file and the differing field).
     """
     cfg = profile if isinstance(profile, DepthConfig) else load_depth_profile(profile)
     if steps is not None:
@@ -112,7 +119,7 @@ def train_depth(extracts: Sequence[str | Path], profile: str | Path | DepthConfi
     if threads:
         torch.set_num_threads(int(threads))
     try:
-        return _train(extracts, cfg, Path(out), val, overwrite, time_limit_s, progress, log)
+        return _train(extracts, cfg, Path(out), val, overwrite, time_limit_s, progress, log, init)
     finally:
         torch.set_num_threads(before)
 
@@ -122,12 +129,33 @@ def _without_steps(config: dict) -> dict:
     return {**config, "train": {k: v for k, v in config["train"].items() if k != "steps"}}
 
 
-def _train(extracts, cfg: DepthConfig, out: Path, val, overwrite: bool, time_limit_s, progress: bool, log) -> TrainResult:
+_NET_FIELDS = ("encoder", "decoder", "min_depth_m", "max_depth_m")  # what must match for --init weights to mean the same
+
+
+def _init_weights(init: Path, cfg: DepthConfig) -> dict:
+    """The model state dict of checkpoint ``init``, checked against the network of ``cfg``."""
+    if not init.is_file():
+        raise InputError(f"{init}: --init checkpoint not found")
+    src = load_checkpoint(init)
+    try:
+        have = depth_config_to_dict(depth_config_from_dict(src["config"], f"{init}:config"))
+    except KeyError:
+        raise InputError(f"{init}: not a depth checkpoint (no config/model); expected a skyeye train-depth file") from None
+    want = depth_config_to_dict(cfg)
+    for key in _NET_FIELDS:
+        if have[key] != want[key]:
+            raise InputError(f"{init}: config.{key} is {have[key]}, the run's network needs {want[key]}")
+    return src["model"]
+
+
+def _train(extracts, cfg: DepthConfig, out: Path, val, overwrite: bool, time_limit_s, progress: bool, log,
+           init: str | Path | None = None) -> TrainResult:
     tc = cfg.train
     extracts = [Path(e) for e in extracts]
     if not extracts:
         raise InputError("no extract directory given")
     state = None
+    init_model = _init_weights(Path(init), cfg) if init is not None and (overwrite or not out.exists()) else None
     if out.exists() and not overwrite:
         state = load_checkpoint(out)
         # a checkpoint written before a config field existed reads with that field's default
@@ -171,9 +199,14 @@ def _train(extracts, cfg: DepthConfig, out: Path, val, overwrite: bool, time_lim
         perm, pos = state["rng"]["perm"], state["rng"]["pos"]
         if len(perm) != len(data):
             raise InputError(f"{out}: checkpoint was trained on {len(perm)} samples, the extracts now give {len(data)}")
-        log(f"{out}: resuming at step {step} of {total}")
+        log(f"{out}: resuming at step {step} of {total}" + (f" (--init {init} ignored)" if init is not None else ""))
+    elif init_model is not None:
+        net.load_state_dict(init_model)
+        log(f"train-depth: weights from {init}")
     log(f"train-depth: {len(data)} samples from {len(extracts)} extract(s), {total} steps of {tc.batch_size}, "
         f"input {cfg.image_wh[0]}x{cfg.image_wh[1]}, {sum(p.numel() for p in net.parameters()) / 1e6:.2f} M params")
+    init_of = state.get("init") if state is not None else (
+        {"path": str(init), "sha256_16": checkpoint_digest(init)} if init_model is not None else None)
     net.train()
     decay_step = int(tc.lr_decay_at * total)
     t_start = time.perf_counter()
@@ -186,6 +219,7 @@ def _train(extracts, cfg: DepthConfig, out: Path, val, overwrite: bool, time_lim
             "config": depth_config_to_dict(cfg), "model": net.state_dict(), "optimizer": opt.state_dict(),
             "step": step, "total_steps": total, "complete": complete, "curve": curve, "elapsed_s": elapsed,
             "rng": {"gen": gen.get_state(), "torch": torch.get_rng_state(), "perm": perm, "pos": pos}, "extracts": [str(e) for e in extracts],
+            "init": init_of,
         })
         atomic_write_json(curve_path(out), {"profile": cfg.name, "steps": total, "elapsed_s": elapsed, "curve": curve})
 

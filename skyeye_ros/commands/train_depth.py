@@ -16,6 +16,8 @@ def add_arguments(p) -> None:
     p.add_argument("--time-limit-min", type=float, metavar="MIN",
                    help="stop after MIN minutes of training (checkpoint kept unfinished; rerun to continue)")
     p.add_argument("--threads", type=int, metavar="N", help="torch threads (default: the profile's train.num_threads)")
+    p.add_argument("--init", metavar="CKPT", help="start a new run from this depth checkpoint's weights (same network; "
+                   "e.g. models/depth_lite.pt on a new machine); ignored when --out is resumed")
     p.add_argument("--overwrite", action="store_true", help="start from scratch even if CKPT exists")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
 
@@ -35,7 +37,7 @@ def run(args) -> int:
         except argparse.ArgumentTypeError as exc:
             raise InputError(f"--size: {exc}") from None
     train_depth(args.extracts, args.profile, args.out, steps=args.steps, val=args.val, overwrite=args.overwrite,
-                image_wh=image_wh,
+                image_wh=image_wh, init=args.init,
                 num_threads=args.threads, progress=not args.no_progress,
                 time_limit_s=None if args.time_limit_min is None else 60.0 * args.time_limit_min)
     return 0

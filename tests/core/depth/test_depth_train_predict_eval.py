@@ -164,3 +164,28 @@ def test_eval_per_class_known_answer(tmp_path):
     res = eval_depth(ex_dir, near_m=1e-6, log=lambda *a: None)  # nothing that near
     assert all(c["near"]["pixels"] == 0 for c in res["classes"])
     assert "| car |" in (ex_dir / "depth_eval.md").read_text()
+
+
+def test_init_starts_a_new_run_from_another_checkpoints_weights_and_refuses_another_network(corridor, tmp_path):
+    import torch
+
+    from skyeye_core.depth.checkpoint import load_checkpoint
+    from skyeye_core.depth.predict import checkpoint_digest
+
+    train_depth([corridor], tiny_profile(3), tmp_path / "a.pt", **QUIET)
+    a = load_checkpoint(tmp_path / "a.pt")
+    frozen = tiny_profile(1, lr=1e-12)  # one step that moves no weight by 1e-8: the weights are where the run started
+    train_depth([corridor], frozen, tmp_path / "b.pt", init=tmp_path / "a.pt", **QUIET)
+    train_depth([corridor], frozen, tmp_path / "c.pt", **QUIET)  # the same without --init
+    b, c = load_checkpoint(tmp_path / "b.pt"), load_checkpoint(tmp_path / "c.pt")
+    params = [k for k, v in a["model"].items() if v.is_floating_point() and "running" not in k]
+    assert all(torch.allclose(b["model"][k], a["model"][k], rtol=0, atol=1e-8) for k in params)
+    assert not all(torch.allclose(c["model"][k], a["model"][k], rtol=0, atol=1e-3) for k in params)
+    assert b["step"] == 1 and b["init"] == {"path": str(tmp_path / "a.pt"), "sha256_16": checkpoint_digest(tmp_path / "a.pt")}
+    d = config_to_dict(tiny_profile(1))
+    d["max_depth_m"] = 80.0
+    with pytest.raises(InputError, match=r"a\.pt: config\.max_depth_m is 60\.0, the run's network needs 80\.0"):
+        train_depth([corridor], depth_config_from_dict(d), tmp_path / "e.pt", init=tmp_path / "a.pt", **QUIET)
+    with pytest.raises(InputError, match="missing.pt: --init checkpoint not found"):
+        train_depth([corridor], frozen, tmp_path / "f.pt", init=tmp_path / "missing.pt", **QUIET)
+    assert not (tmp_path / "e.pt").exists() and not (tmp_path / "f.pt").exists()
