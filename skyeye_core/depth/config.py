@@ -95,6 +95,11 @@ class LossConfig:
             applies only with ``ground_classes: geometric`` and ``ground_weight > 0`` (the term it feeds); empty = off.
         ground_propagate_min_sources: earlier frames that must land on a pixel and agree for it to keep a depth.
         ground_propagate_agree_rel: their relative agreement with the median (moving objects disagree).
+        ground_canopy_height_m: with ``ground_classes: geometric``, vegetation stixel pixels higher than this above
+            their ground contact get no geometric depth (tree crowns overhang their trunk; the stixel's vertical
+            plane puts them too far: :class:`skyeye_core.depth.geometric.GeometricDepthConfig`), in the target and
+            in the frames carried into it; with ``edge_hinge_weight > 0`` that depth becomes their upper bound in
+            the hinge instead (a crown is nearer than the plane through its trunk); null = the whole run keeps it.
     """
 
     source_offsets: tuple[int, ...] = (-1, 1)
@@ -118,8 +123,11 @@ class LossConfig:
     ground_propagate_offsets: tuple[int, ...] = ()
     ground_propagate_min_sources: int = 2
     ground_propagate_agree_rel: float = 0.1
+    ground_canopy_height_m: float | None = None
 
     def __post_init__(self) -> None:
+        if self.ground_canopy_height_m is not None and not self.ground_canopy_height_m > 0:
+            raise ValueError(f"loss.ground_canopy_height_m must be > 0 m or null, got {self.ground_canopy_height_m}")
         if self.ground_propagate_offsets:
             offs = self.ground_propagate_offsets
             if any(o >= 0 for o in offs) or len(set(offs)) != len(offs):

@@ -49,7 +49,8 @@ class DepthSamples:
         names: per sample ``"<extract>:<frame>"``.
         labels: (M, H, W) uint8 FV labels of the targets (nearest-resized; 255 = none), or None.
         geo: (M, 1, H, W) float16 geometric depth of the targets in metres (0 = none), or None.
-        edge: (M, 1, H, W) float16 bottom-edge bound of the targets in metres (0 = none; the hinge of
+        edge: (M, 1, H, W) float16 upper bound of the targets in metres: the bottom edge, and tree crowns with
+            ``canopy_height_m`` (0 = none; the hinge of
             ``loss.edge_hinge_weight``, :func:`skyeye_core.depth.geometric.bottom_edge_bound`), or None.
     """
 
@@ -72,7 +73,7 @@ class DepthSamples:
                       labels: bool = False, geometric: str | None = None,
                       edge_classes: tuple[int, ...] | None = None,
                       propagate: tuple[tuple[int, ...], int, float] | None = None,
-                      workers: int = 1) -> DepthSamples:
+                      canopy_height_m: float | None = None, workers: int = 1) -> DepthSamples:
         """Collect every frame whose source frames exist in the same scene.
 
         Args:
@@ -84,6 +85,10 @@ class DepthSamples:
             propagate: ``(offsets, min_sources, agree_rel)``: with ``geometric="geometric"``, fill the target's
                 pixels without geometric depth with the consistent depth carried from the earlier frames at
                 ``offsets`` of the same scene (:mod:`.propagate`; frames before the scene's start are skipped).
+            canopy_height_m: the geometric depth's vegetation height cap
+                (:class:`~skyeye_core.depth.geometric.GeometricDepthConfig`); None = none. With ``edge_classes``
+                the crown pixels it removes (and nothing carried refills) keep their stixel depth as an upper bound
+                in ``edge`` (a crown is nearer than the vertical plane through its trunk's contact).
             workers: processes reading the extracts (one extract per process, the largest first); the samples
                 are the same, in the same order, for any number. With more than one, ``progress`` advances by
                 whole extracts.
@@ -92,7 +97,7 @@ class DepthSamples:
         """
         paths = [Path(p) for p in paths]
         opts = dict(image_wh=tuple(image_wh), offsets=tuple(offsets), labels=labels, geometric=geometric,
-                    edge_classes=edge_classes, propagate=propagate)
+                    edge_classes=edge_classes, propagate=propagate, canopy_height_m=canopy_height_m)
         if workers > 1 and len(paths) > 1:
             parts = _collect_parallel(paths, opts, workers, progress)
         else:
@@ -134,6 +139,7 @@ class DepthSamples:
         return out
 
 
+_VEGETATION = FV_CLASSES.index("vegetation")
 DYNAMIC_FV: tuple[int, ...] = tuple(FV_CLASSES.index(n) for n in ("person", "two_wheeler", "car", "truck"))
 
 
@@ -190,14 +196,16 @@ def colour_jitter(images: torch.Tensor, amount: float, gen: torch.Generator) -> 
 
 def _collect_extract(path: Path, image_wh: tuple[int, int], offsets: tuple[int, ...], labels: bool,
                      geometric: str | None, edge_classes: tuple[int, ...] | None,
-                     propagate: tuple[tuple[int, ...], int, float] | None, progress: Any = None) -> dict[str, Any]:
+                     propagate: tuple[tuple[int, ...], int, float] | None, canopy_height_m: float | None = None,
+                     progress: Any = None) -> dict[str, Any]:
     """The samples of one extract as numpy arrays (``tgt`` / ``srcs`` index its own ``imgs``); see
     :meth:`DepthSamples.from_extracts` for the arguments. Keys: ``imgs (N, 3, H, W) uint8``, ``tgt (M,) int64``,
     ``srcs (M, S) int64``, ``Ks (M, 3, 3) float32``, ``Ts (M, S, 4, 4) float32``, ``names``, ``labs (M, H, W) uint8``,
     ``geos (M, H, W) float16``, ``edges (M, H, W) float16`` (the last three empty when not asked for)."""
-    from .geometric import FLAT_FV, bottom_edge_bound, geometric_depth
+    from .geometric import FLAT_FV, GeometricDepthConfig, bottom_edge_bound, geometric_depth
     from .propagate import carried_into
 
+    geo_cfg = GeometricDepthConfig(canopy_height_m=canopy_height_m)
     W, H = image_wh
     imgs: list[np.ndarray] = []
     tgt, srcs, Ks, Ts, names, labs, geos, edges = [], [], [], [], [], [], [], []
@@ -215,7 +223,7 @@ def _collect_extract(path: Path, image_wh: tuple[int, int], offsets: tuple[int, 
             if lab_i is None:
                 raise InputError(f"{ex.path('fv_semantic', i)}: missing; the ground-plane term needs the FV "
                                  "label of every training frame and of the earlier frames it carries")
-            geo_of[i] = (geometric_depth(lab_i, ex.K_of(i), ex.T_base_cam), lab_i)
+            geo_of[i] = (geometric_depth(lab_i, ex.K_of(i), ex.T_base_cam, geo_cfg), lab_i)
         return geo_of[i]
 
     def get(i: int) -> int:
@@ -239,18 +247,25 @@ def _collect_extract(path: Path, image_wh: tuple[int, int], offsets: tuple[int, 
             small = cv2.resize(lab, tuple(image_wh), interpolation=cv2.INTER_NEAREST)
             if labels:
                 labs.append(small)
+            crown = None  # crown pixels above the canopy height: their run's contact depth, an upper bound
             if geometric is not None:
                 g = geo_label(f.index, lab)[0]
                 if geometric == "flat":
                     g = np.where(flat_lut[lab], g, 0.0)
                 elif propagate is not None:
                     g = np.where(g > 0, g, carried_into(ex, f.index, geo_label, *propagate))
+                if geometric == "geometric" and canopy_height_m is not None and edge_classes is not None:
+                    full = geometric_depth(lab, ex.K_of(f.index), ex.T_base_cam)
+                    crown = np.where((lab == _VEGETATION) & (g == 0), full, np.float32(0.0))
                 for j in [j for j in geo_of if j < f.index + reach]:  # no later target needs them
                     del geo_of[j]
                 geos.append(cv2.resize(g, tuple(image_wh), interpolation=cv2.INTER_NEAREST).astype(np.float16))
             if edge_classes is not None:
                 K_small = resize_intrinsics(ex.K_of(f.index), ex.image_wh, image_wh)
-                edges.append(bottom_edge_bound(small, K_small, ex.T_base_cam, edge_classes).astype(np.float16))
+                e = bottom_edge_bound(small, K_small, ex.T_base_cam, edge_classes)
+                if crown is not None:
+                    e = np.where(e > 0, e, cv2.resize(crown, tuple(image_wh), interpolation=cv2.INTER_NEAREST))
+                edges.append(e.astype(np.float16))
         tgt.append(get(f.index))
         srcs.append([get(j) for j in idx])
         Ks.append(resize_intrinsics(ex.K_of(f.index), ex.image_wh, image_wh))

@@ -11,7 +11,10 @@
   where the ray through the boundary between the two pixels meets that flat pixel's plane. Every pixel of the
   run gets the depth of the vertical plane through ``P`` facing the camera (normal = the camera's viewing
   direction projected on the ground; for a level camera simply ``z = P_z``). A run that stands on another
-  vertical run (a facade above a car), on the image's bottom edge, or on nothing, gets no depth.
+  vertical run (a facade above a car), on the image's bottom edge, or on nothing, gets no depth. With
+  ``canopy_height_m`` set, vegetation pixels whose point on that plane lies higher than it above the contact get
+  none either: a tree crown overhangs its trunk (it is nearer than the trunk's plane by up to its radius), and a
+  crown above a farther tree row would get that row's contact.
 * **sky, unknown (255)** and every pixel whose ray does not meet the ground in front of the camera: none (0).
 
 The horizon may lie above the image (the camera looks down: every pixel sees the ground); if it lies below the
@@ -50,11 +53,14 @@ class GeometricDepthConfig:
         raised_height_m: height of sidewalk and terrain above the road (the curb), metres.
         contact_gap_px: unlabelled (255) pixels allowed between a vertical run and the flat pixel below it.
         max_depth_m: contacts (and flat pixels) farther than this get no depth (z-depth, metres).
+        canopy_height_m: vegetation stixel pixels higher than this above their contact get no depth (tree crowns
+            overhang; hedges, bushes and trunks stay); None = every pixel of the run keeps the contact's depth.
     """
 
     raised_height_m: float = 0.15
     contact_gap_px: int = 2
     max_depth_m: float = 80.0
+    canopy_height_m: float | None = None
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.raised_height_m) and 0.0 <= self.raised_height_m < 1.0):
@@ -63,6 +69,8 @@ class GeometricDepthConfig:
             raise ValueError(f"contact_gap_px must be >= 0, got {self.contact_gap_px}")
         if not (math.isfinite(self.max_depth_m) and self.max_depth_m > 0):
             raise ValueError(f"max_depth_m must be > 0, got {self.max_depth_m}")
+        if self.canopy_height_m is not None and not (math.isfinite(self.canopy_height_m) and self.canopy_height_m > 0):
+            raise ValueError(f"canopy_height_m must be > 0 m or None, got {self.canopy_height_m}")
 
 
 def check_extrinsics(T_base_cam: np.ndarray | None, what: str = "T_base_cam") -> np.ndarray:
@@ -112,12 +120,15 @@ def _plane_depth(rays_xy: np.ndarray, R: np.ndarray, cam_h: float, plane_h: np.n
 class _Tables:
     """Per-(K, extrinsics, config) lookup tables, float32. ``flat[k]``: depth of pixel centres on plane k (road,
     raised); ``edge[k]`` (H + 1, W): depth of row upper edges on plane k, pre-multiplied by ``n . edge ray``;
-    ``inv_nr`` (H, W): ``1 / (n . centre ray)`` (n = horizontal viewing direction)."""
+    ``inv_nr`` (H, W): ``1 / (n . centre ray)`` (n = horizontal viewing direction); ``up`` (H, W): base-z change
+    per metre of z-depth along the centre ray; ``cam_h``: camera height above the road, metres."""
 
     flat: np.ndarray
     edge: np.ndarray
     inv_nr: np.ndarray
     sees_ground: bool
+    up: np.ndarray
+    cam_h: float
 
 
 @lru_cache(maxsize=8)
@@ -138,8 +149,10 @@ def _tables(K_bytes: bytes, T_bytes: bytes, h: int, w: int, raised_m: float, max
     with np.errstate(divide="ignore"):
         nr = centre[..., 0] * n[0] + centre[..., 1] * n[1] + n[2]
         inv_nr = np.where(nr > 1e-9, 1.0 / np.where(nr > 1e-9, nr, 1.0), 0.0)
-    out = _Tables(flat.astype(np.float32), edge.astype(np.float32), inv_nr.astype(np.float32), sees)
-    for a in (out.flat, out.edge, out.inv_nr):
+    up = centre[..., 0] * R[2, 0] + centre[..., 1] * R[2, 1] + R[2, 2]
+    out = _Tables(flat.astype(np.float32), edge.astype(np.float32), inv_nr.astype(np.float32), sees,
+                  up.astype(np.float32), cam_h)
+    for a in (out.flat, out.edge, out.inv_nr, out.up):
         a.setflags(write=False)
     return out
 
@@ -148,6 +161,7 @@ _LUT_FLAT = np.zeros(256, bool)
 _LUT_FLAT[list(FLAT_FV)] = True
 _LUT_VERT = np.zeros(256, bool)
 _LUT_VERT[list(VERTICAL_FV)] = True
+_VEGETATION = FV_CLASSES.index("vegetation")
 _LUT_RAISED = np.zeros(256, np.intp)
 _LUT_RAISED[list(RAISED_FV)] = 1
 
@@ -206,6 +220,9 @@ def geometric_depth(fv_labels: np.ndarray, K: np.ndarray, T_base_cam: np.ndarray
     edge_d = np.where(which == 1, tb.edge[1].ravel().take(idx), tb.edge[0].ravel().take(idx))
     t = edge_d * tb.inv_nr
     ok &= t > 0
+    if cfg.canopy_height_m is not None:  # height of the pixel's point above the plane its run stands on
+        above = tb.cam_h + t * tb.up - np.where(which == 1, np.float32(cfg.raised_height_m), np.float32(0.0))
+        ok &= ~((lab8 == _VEGETATION) & (above > cfg.canopy_height_m))
     out[ok] = t[ok]
     out[out > cfg.max_depth_m] = 0.0
     return out

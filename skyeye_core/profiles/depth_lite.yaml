@@ -44,6 +44,7 @@ loss:
   ground_propagate_offsets: [-2, -4, -6, -8, -10]  # earlier frames carried into the target (0.6 m per frame here)
   ground_propagate_min_sources: 2                  # ... at least two landing on a pixel and agreeing ...
   ground_propagate_agree_rel: 0.1                  # ... within 10 % of their median (moving objects disagree)
+  ground_canopy_height_m: 2.0  # vegetation stixels only up to 2 m (hedges, trunks): crowns overhang (session 10)
 augment:
   flip: true
   colour_jitter: 0.2

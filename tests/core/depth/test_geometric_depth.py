@@ -129,3 +129,21 @@ def test_fused_picks_the_geometry_where_the_network_is_perturbed():
     assert (f[:5] == 0).all()  # sky: none
     f2 = fuse_depth(geo, net, lab, FusedDepthConfig(agree_rel=0.15, fill_vertical=False, flat_geometry=False))
     assert (f2[5:20, 60:70] == 0).all()
+
+
+def test_a_tree_crown_above_the_canopy_height_gets_no_stixel_depth_its_trunk_and_a_car_keep_theirs():
+    VEG = FV_CLASSES.index("vegetation")
+    T = make_T_base_cam(0.0, CAM_H, 1.2)
+    lab = _scene(30)
+    lab[0:40, 20:30] = VEG  # a trunk + crown standing on the road at row 40: contact at 1.55 / 0.155 = 10 m
+    lab[0:40, 60:70] = CAR  # a (very tall) car standing on the same row
+    contact = CAM_H / ((39.5 - 24.0) / 100.0)
+    capped = geometric_depth(lab, K, T, GeometricDepthConfig(canopy_height_m=2.0))
+    plain = geometric_depth(lab, K, T)
+    # a pixel centre on the plane z = 10 m is 1.55 - (v - 24) / 100 * 10 m above the road: 2 m at v = 19.5,
+    # so rows 20-39 (<= 1.95 m) keep the contact's depth and rows 0-19 (>= 2.05 m) lose it
+    assert np.allclose(capped[20:40, 20:30], contact, rtol=1e-5) and (capped[:20, 20:30] == 0).all()
+    assert np.allclose(plain[0:40, 20:30], contact, rtol=1e-5)
+    assert np.allclose(capped[0:40, 60:70], contact, rtol=1e-5)  # only vegetation overhangs
+    with pytest.raises(ValueError, match="canopy_height_m"):
+        GeometricDepthConfig(canopy_height_m=0.0)
