@@ -89,38 +89,33 @@ class DepthSamples:
                 (:class:`~skyeye_core.depth.geometric.GeometricDepthConfig`); None = none. With ``edge_classes``
                 the crown pixels it removes (and nothing carried refills) keep their stixel depth as an upper bound
                 in ``edge`` (a crown is nearer than the vertical plane through its trunk's contact).
-            workers: processes reading the extracts (one extract per process, the largest first); the samples
-                are the same, in the same order, for any number. With more than one, ``progress`` advances by
-                whole extracts.
+            workers: processes reading the extracts (one scene run of one extract per task, the longest first);
+                the samples are the same, in the same order, for any number. With more than one, ``progress``
+                advances by whole scenes.
         Raises:
             InputError: no frame of the extracts has all its source frames, or labels are needed and missing.
         """
         paths = [Path(p) for p in paths]
         opts = dict(image_wh=tuple(image_wh), offsets=tuple(offsets), labels=labels, geometric=geometric,
                     edge_classes=edge_classes, propagate=propagate, canopy_height_m=canopy_height_m)
-        if workers > 1 and len(paths) > 1:
+        if workers > 1:
             parts = _collect_parallel(paths, opts, workers, progress)
         else:
             parts = [_collect_extract(p, **opts, progress=progress) for p in paths]
-        if not any(len(part["tgt"]) for part in parts):
+        whole = _concat_parts(parts)
+        if not len(whole["tgt"]):
             raise InputError(f"{', '.join(map(str, paths))}: no frame has its source frames {list(offsets)} in the same scene; "
                              "expected consecutive frames (is the extract too short or --every too large?)")
-        parts = [part for part in parts if len(part["tgt"])]
-        base = np.cumsum([0] + [len(part["imgs"]) for part in parts[:-1]])  # each extract's first image slot
-
-        def cat(key: str) -> np.ndarray:
-            return np.concatenate([part[key] for part in parts])
-
         return cls(
-            images=torch.from_numpy(cat("imgs")),
-            targets=torch.from_numpy(np.concatenate([part["tgt"] + b for part, b in zip(parts, base)])),
-            sources=torch.from_numpy(np.concatenate([part["srcs"] + b for part, b in zip(parts, base)])),
-            K=torch.from_numpy(cat("Ks")),
-            T_src_tgt=torch.from_numpy(cat("Ts")),
-            names=[n for part in parts for n in part["names"]],
-            labels=torch.from_numpy(cat("labs")) if labels else None,
-            geo=torch.from_numpy(cat("geos"))[:, None] if geometric is not None else None,
-            edge=torch.from_numpy(cat("edges"))[:, None] if edge_classes is not None else None,
+            images=torch.from_numpy(whole["imgs"]),
+            targets=torch.from_numpy(whole["tgt"]),
+            sources=torch.from_numpy(whole["srcs"]),
+            K=torch.from_numpy(whole["Ks"]),
+            T_src_tgt=torch.from_numpy(whole["Ts"]),
+            names=whole["names"],
+            labels=torch.from_numpy(whole["labs"]) if labels else None,
+            geo=torch.from_numpy(whole["geos"])[:, None] if geometric is not None else None,
+            edge=torch.from_numpy(whole["edges"])[:, None] if edge_classes is not None else None,
         )
 
     def batch(self, ids: torch.Tensor) -> dict[str, torch.Tensor]:
@@ -197,11 +192,12 @@ def colour_jitter(images: torch.Tensor, amount: float, gen: torch.Generator) -> 
 def _collect_extract(path: Path, image_wh: tuple[int, int], offsets: tuple[int, ...], labels: bool,
                      geometric: str | None, edge_classes: tuple[int, ...] | None,
                      propagate: tuple[tuple[int, ...], int, float] | None, canopy_height_m: float | None = None,
-                     progress: Any = None) -> dict[str, Any]:
+                     progress: Any = None, span: tuple[int, int] | None = None) -> dict[str, Any]:
     """The samples of one extract as numpy arrays (``tgt`` / ``srcs`` index its own ``imgs``); see
     :meth:`DepthSamples.from_extracts` for the arguments. Keys: ``imgs (N, 3, H, W) uint8``, ``tgt (M,) int64``,
     ``srcs (M, S) int64``, ``Ks (M, 3, 3) float32``, ``Ts (M, S, 4, 4) float32``, ``names``, ``labs (M, H, W) uint8``,
-    ``geos (M, H, W) float16``, ``edges (M, H, W) float16`` (the last three empty when not asked for)."""
+    ``geos (M, H, W) float16``, ``edges (M, H, W) float16`` (the last three empty when not asked for).
+    ``span = (a, b)``: only the targets among frames ``a .. b-1`` (their sources and earlier frames may lie outside)."""
     from .geometric import FLAT_FV, GeometricDepthConfig, bottom_edge_bound, geometric_depth
     from .propagate import carried_into
 
@@ -235,7 +231,7 @@ def _collect_extract(path: Path, image_wh: tuple[int, int], offsets: tuple[int, 
         return slot[i]
 
     fr = ex.frames
-    for f in fr:
+    for f in fr if span is None else fr[span[0]:span[1]]:
         idx = [f.index + o for o in offsets]
         if any(j < 0 or j >= len(fr) or fr[j].scene != f.scene for j in idx):
             continue
@@ -282,15 +278,40 @@ def _collect_extract(path: Path, image_wh: tuple[int, int], offsets: tuple[int, 
             "geos": stack(geos, (H, W), np.float16), "edges": stack(edges, (H, W), np.float16)}
 
 
+def _scene_spans(ex: Extract) -> list[tuple[int, int]]:
+    """``(first, end)`` frame ranges of the extract's consecutive runs of one scene."""
+    fr, spans, a = ex.frames, [], 0
+    for k in range(1, len(fr) + 1):
+        if k == len(fr) or fr[k].scene != fr[a].scene:
+            spans.append((a, k))
+            a = k
+    return spans
+
+
 def _collect_parallel(paths: list[Path], opts: dict, workers: int, progress: Any) -> list[dict[str, Any]]:
-    """:func:`_collect_extract` of every path in ``min(workers, len(paths))`` spawned processes, the extracts with
-    the most frames first; the parts come back in the order of ``paths``."""
-    order = sorted(range(len(paths)), key=lambda k: -len(Extract(paths[k]).frames))
-    parts: list[dict[str, Any] | None] = [None] * len(paths)
-    with ProcessPoolExecutor(min(workers, len(paths)), mp_context=mp.get_context("spawn")) as pool:
-        futs = {pool.submit(_collect_extract, paths[k], **opts): k for k in order}
+    """:func:`_collect_extract` of every scene run of every path in ``workers`` spawned processes, the longest
+    first; one part per path, in the order of ``paths``. A target's sources and carried frames are of its own
+    scene, so the parts equal the serial ones whenever each scene is one run of frames (as ``skyeye extract``
+    writes them); otherwise a frame of another run may be held twice, the samples still the same."""
+    tasks = [(k, span) for k, p in enumerate(paths) for span in _scene_spans(Extract(p))]
+    chunks: dict[tuple[int, tuple[int, int]], dict[str, Any]] = {}
+    with ProcessPoolExecutor(min(workers, len(tasks)), mp_context=mp.get_context("spawn")) as pool:
+        futs = {pool.submit(_collect_extract, paths[k], **opts, span=span): (k, span)
+                for k, span in sorted(tasks, key=lambda t: t[1][0] - t[1][1])}
         for fut in as_completed(futs):
-            parts[futs[fut]] = part = fut.result()
+            chunks[futs[fut]] = part = fut.result()
             if progress is not None:
                 progress.update(len(part["imgs"]))
-    return parts  # type: ignore[return-value]
+    return [_concat_parts([chunks[t] for t in tasks if t[0] == k]) for k in range(len(paths))]
+
+
+def _concat_parts(parts: list[dict[str, Any]]) -> dict[str, Any]:
+    """One part from consecutive parts (frame spans, or extracts): image indices shifted, arrays joined."""
+    if len(parts) == 1:
+        return parts[0]
+    base = np.cumsum([0] + [len(q["imgs"]) for q in parts[:-1]])
+    out = {k: np.concatenate([q[k] for q in parts]) for k in ("imgs", "Ks", "Ts", "labs", "geos", "edges")}
+    out["tgt"] = np.concatenate([q["tgt"] + b for q, b in zip(parts, base)])
+    out["srcs"] = np.concatenate([q["srcs"] + b for q, b in zip(parts, base)])
+    out["names"] = [n for q in parts for n in q["names"]]
+    return out

@@ -136,17 +136,19 @@ def test_two_loading_processes_give_the_serial_samples_in_the_order_of_the_extra
     from skyeye_core.depth.dataset import DepthSamples
 
     a = _car_world_extract(tmp_path / "a")
-    longer = Extract(a)  # a second extract with more frames, so the larger-first order differs from the given one
-    frames = [ArrayFrame(stamp_ns=k * 100_000_000, T_odom_cam=longer.frames[k % 4].T_odom_cam,
-                         rgb=np.full((H, W, 3), 10 * k, np.uint8), fv_labels=longer.fv_semantic(k % 4))
-              for k in range(6)]
-    b = write_extract(tmp_path / "b", longer.K_of(0), longer.T_base_cam, frames)
+    car = Extract(a)  # a second extract of two scenes (4 + 5 frames): the tasks are scenes, the longest first
+    frames = [ArrayFrame(stamp_ns=k * 100_000_000, T_odom_cam=car.frames[k % 4].T_odom_cam,
+                         rgb=np.full((H, W, 3), 10 * k, np.uint8), fv_labels=car.fv_semantic(k % 4),
+                         scene=int(k >= 4)) for k in range(9)]
+    b = write_extract(tmp_path / "b", car.K_of(0), car.T_base_cam, frames)
     kw = dict(image_wh=(W, H), offsets=(-1, 1), labels=True, geometric="geometric", propagate=((-1, -2), 2, 0.1))
     serial = DepthSamples.from_extracts([a, b], **kw)
     parallel = DepthSamples.from_extracts([a, b], **kw, workers=2)
-    assert parallel.names == serial.names and len(serial) == 2 + 4
+    root_b = Extract(b).root
+    assert parallel.names == serial.names and len(serial) == 2 + 2 + 3
+    assert [n for n in serial.names if n.startswith(f"{root_b}:")] == [f"{root_b}:{i}" for i in (1, 2, 5, 6, 7)]
     for key in ("images", "targets", "sources", "K", "T_src_tgt", "labels", "geo"):
         assert torch.equal(getattr(parallel, key), getattr(serial, key)), key
-    # the second extract's samples index its own images: target of b's frame 1 is the frame whose pixels are 10
-    first_b = serial.names.index(f"{Extract(b).root}:1")
-    assert int(serial.images[serial.targets[first_b]].float().mean()) == 10
+    # the second scene's samples index its own images: frame 5 of b (pixels 50) between frames 4 and 6
+    k = serial.names.index(f"{root_b}:5")
+    assert [int(serial.images[i].float().mean()) for i in [serial.targets[k], *serial.sources[k]]] == [50, 40, 60]
