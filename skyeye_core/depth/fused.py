@@ -10,7 +10,14 @@ Rule, per pixel (``geo`` = :func:`~skyeye_core.depth.geometric.geometric_depth`,
    ``fill_vertical`` (the only depth there is), else none; flat classes and sky/unknown: none.
 
 So everything the geometry can place is within ``agree_rel`` of it, and the network only adds what the
-geometry cannot see. numpy only.
+geometry cannot see.
+
+**Geometry check** (``geometry_check_log``): before the rule, the frame's road pixels with both depths (3-40 m of
+geometry, at least ``geometry_check_min_px``) compare the two; when the median ``|log(net / geo)|`` exceeds the
+threshold the ground plane of the extrinsics does not fit the image (a miscalibrated pitch, a slope) and the frame
+takes the network's depth on every pixel it has one. A 1 degree pitch error moves the road's geometric depth by
+11-21 % (log) at 10-20 m; the network's road depth is within 1.5 % of a correct plane (tuning towns 15 and 20:
+|median log ratio| <= 0.014 per frame), so 0.07 separates them. numpy only.
 """
 
 from __future__ import annotations
@@ -20,9 +27,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..classes import FV_CLASSES
 from .geometric import FLAT_FV, VERTICAL_FV
 
-__all__ = ["FusedDepthConfig", "fuse_depth"]
+__all__ = ["FusedDepthConfig", "fuse_depth", "ground_disagreement"]
+
+_ROAD = FV_CLASSES.index("road")
 
 
 @dataclass(frozen=True)
@@ -31,15 +41,34 @@ class FusedDepthConfig:
         agree_rel: relative tolerance within which the network's depth counts as agreeing with the geometry.
         fill_vertical: vertical-class pixels without a ground contact take the network's depth.
         flat_geometry: flat-class pixels always take the geometry (rule 0).
+        geometry_check_log: median ``|log(net / geo)|`` on the road above which a frame's geometry is rejected
+            (the network's depth everywhere); None = no check.
+        geometry_check_min_px: road pixels with both depths needed for the check (fewer: no check).
     """
 
     agree_rel: float = 0.15
     fill_vertical: bool = False
     flat_geometry: bool = True
+    geometry_check_log: float | None = 0.07
+    geometry_check_min_px: int = 500
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.agree_rel) and self.agree_rel >= 0):
             raise ValueError(f"agree_rel must be >= 0, got {self.agree_rel}")
+        if self.geometry_check_log is not None and not self.geometry_check_log > 0:
+            raise ValueError(f"geometry_check_log must be > 0 or None, got {self.geometry_check_log}")
+        if self.geometry_check_min_px < 1:
+            raise ValueError(f"geometry_check_min_px must be >= 1, got {self.geometry_check_min_px}")
+
+
+def ground_disagreement(geo_m: np.ndarray, net_m: np.ndarray, fv_labels: np.ndarray, min_px: int = 500) -> float | None:
+    """Median ``log(net / geo)`` over the road pixels with both depths and geometry in 3-40 m (> 0: the network
+    sees the road farther than the extrinsics' ground plane), or None with fewer than ``min_px`` such pixels."""
+    geo, net = np.asarray(geo_m, np.float32), np.asarray(net_m, np.float32)
+    m = (np.asarray(fv_labels) == _ROAD) & (geo > 3.0) & (geo < 40.0) & (net > 0) & np.isfinite(net)
+    if int(m.sum()) < min_px:
+        return None
+    return float(np.median(np.log(net[m] / geo[m])))
 
 
 def fuse_depth(geo_m: np.ndarray, net_m: np.ndarray, fv_labels: np.ndarray,
@@ -56,9 +85,13 @@ def fuse_depth(geo_m: np.ndarray, net_m: np.ndarray, fv_labels: np.ndarray,
     if geo.shape != net.shape or geo.shape != np.shape(fv_labels):
         raise ValueError(f"fuse_depth: shapes differ: geometry {geo.shape}, network {net.shape}, "
                          f"labels {np.shape(fv_labels)}")
+    lab = np.asarray(fv_labels, dtype=np.uint8)
+    if cfg.geometry_check_log is not None:
+        g = ground_disagreement(geo, net, lab, cfg.geometry_check_min_px)
+        if g is not None and abs(g) > cfg.geometry_check_log:
+            return net.copy()
     has_geo = geo > 0
     agree = has_geo & (net > 0) & (np.abs(net - geo) <= cfg.agree_rel * geo)
-    lab = np.asarray(fv_labels, dtype=np.uint8)
     if cfg.flat_geometry:
         lut_f = np.zeros(256, bool)
         lut_f[list(FLAT_FV)] = True

@@ -147,3 +147,28 @@ def test_a_tree_crown_above_the_canopy_height_gets_no_stixel_depth_its_trunk_and
     assert np.allclose(capped[0:40, 60:70], contact, rtol=1e-5)  # only vegetation overhangs
     with pytest.raises(ValueError, match="canopy_height_m"):
         GeometricDepthConfig(canopy_height_m=0.0)
+
+
+def test_fused_rejects_a_frame_whose_road_disagrees_with_the_ground_plane_and_keeps_one_that_agrees():
+    from skyeye_core.depth.fused import ground_disagreement
+
+    T = make_T_base_cam(0.0, CAM_H, 1.2)
+    lab = _scene(30)
+    lab[20:40, 60:90] = CAR
+    geo = geometric_depth(lab, K, T)
+    road = (lab == ROAD) & (geo > 3) & (geo < 40)
+    assert road.sum() >= 500  # rows 30-63 of 160 columns, minus the car
+    # as from a pitch error of 1-2 degrees: the extrinsics' plane puts every road point nearer than the image shows
+    wrong = geo * np.float32(1.2)
+    assert ground_disagreement(geo, wrong, lab) == pytest.approx(math.log(1.2), rel=1e-5)
+    assert np.array_equal(fuse_depth(geo, wrong, lab), wrong)  # the network's depth on every pixel
+    near_right = geo * np.float32(1.01)  # within the network's noise on a correct plane: the rule as before
+    f = fuse_depth(geo, near_right, lab)
+    assert np.array_equal(f[road], geo[road])  # flat classes keep the plane
+    assert np.allclose(f[20:40, 60:90], near_right[20:40, 60:90])  # the car agrees within 15 %: the network
+    # too few road pixels to judge (a frame filled by a truck), or the check off: the rule as before
+    assert ground_disagreement(geo, wrong, lab, min_px=int(road.sum()) + 1) is None
+    off = fuse_depth(geo, wrong, lab, FusedDepthConfig(geometry_check_log=None))
+    assert np.array_equal(off[road], geo[road])
+    with pytest.raises(ValueError, match="geometry_check_log"):
+        FusedDepthConfig(geometry_check_log=0.0)
