@@ -30,7 +30,7 @@ import numpy as np
 from ..classes import FV_CLASSES
 from .geometric import FLAT_FV, VERTICAL_FV
 
-__all__ = ["FusedDepthConfig", "fuse_depth", "ground_disagreement"]
+__all__ = ["FusedDepthConfig", "fuse_depth", "ground_disagreement", "geometry_rejected"]
 
 _ROAD = FV_CLASSES.index("road")
 
@@ -71,6 +71,15 @@ def ground_disagreement(geo_m: np.ndarray, net_m: np.ndarray, fv_labels: np.ndar
     return float(np.median(np.log(net[m] / geo[m])))
 
 
+def geometry_rejected(geo_m: np.ndarray, net_m: np.ndarray, fv_labels: np.ndarray,
+                      cfg: FusedDepthConfig = FusedDepthConfig()) -> bool:
+    """Whether the geometry check rejects this frame's geometric depth (see the module doc)."""
+    if cfg.geometry_check_log is None:
+        return False
+    g = ground_disagreement(geo_m, net_m, fv_labels, cfg.geometry_check_min_px)
+    return g is not None and abs(g) > cfg.geometry_check_log
+
+
 def fuse_depth(geo_m: np.ndarray, net_m: np.ndarray, fv_labels: np.ndarray,
                cfg: FusedDepthConfig = FusedDepthConfig()) -> np.ndarray:
     """Fused z-depth (H, W) float32 metres, 0 = none.
@@ -86,10 +95,8 @@ def fuse_depth(geo_m: np.ndarray, net_m: np.ndarray, fv_labels: np.ndarray,
         raise ValueError(f"fuse_depth: shapes differ: geometry {geo.shape}, network {net.shape}, "
                          f"labels {np.shape(fv_labels)}")
     lab = np.asarray(fv_labels, dtype=np.uint8)
-    if cfg.geometry_check_log is not None:
-        g = ground_disagreement(geo, net, lab, cfg.geometry_check_min_px)
-        if g is not None and abs(g) > cfg.geometry_check_log:
-            return net.copy()
+    if geometry_rejected(geo, net, lab, cfg):
+        return net.copy()
     has_geo = geo > 0
     agree = has_geo & (net > 0) & (np.abs(net - geo) <= cfg.agree_rel * geo)
     if cfg.flat_geometry:

@@ -35,7 +35,7 @@ from ..config import config_from_dict, config_to_dict, replace_config
 from ..data.extract import Extract
 from ..data.files import atomic_write_json, read_label_png, write_label_png
 from ..data.merge import parse_shard, shard_range
-from ..depth.fused import fuse_depth
+from ..depth.fused import fuse_depth, geometry_rejected
 from ..depth.geometric import check_extrinsics, geometric_depth
 from ..errors import InputError
 from ..evaluate.confusion import ConfusionMeter, confusion_matrix
@@ -134,6 +134,7 @@ def _run_job(job: _Job, on_done=None) -> list[dict]:
     fov = bev_fov_mask(grid, ex.K, (w, h)) if cfg.fov_mask else None
     ipm = ipm_depth_map(ex.K, (w, h), ex.T_base_cam, cfg.ipm_camera_height_m, cfg.max_depth_m) if cfg.lift == "ipm" else None
     labels: dict[int, np.ndarray] = {}
+    rejected: dict[int, bool] = {}  # fused: frames whose geometry the check rejected (the network's depth used)
 
     def fv(i: int) -> np.ndarray:
         if i not in labels:
@@ -155,7 +156,9 @@ def _run_job(job: _Job, on_done=None) -> list[dict]:
         geo = geometric_depth(fv(i), ex.K_of(i), ex.T_base_cam, cfg.geometric)
         if job.depth == "geometric":
             return geo
-        return fuse_depth(geo, _read_depth(ex, "pred", i, (h, w)), fv(i), cfg.fused)
+        net = _read_depth(ex, "pred", i, (h, w))
+        rejected[i] = geometry_rejected(geo, net, fv(i), cfg.fused)
+        return fuse_depth(geo, net, fv(i), cfg.fused)
 
     def load(i: int):
         return lift_frame(fv(i), depth_of(i), ex.K_of(i), grid, cfg)
@@ -189,6 +192,8 @@ def _run_job(job: _Job, on_done=None) -> list[dict]:
             res.update(window_s=r.stats["seconds"]["window"], steps_s=r.stats["seconds"],
                        points=r.stats["points_accumulated"], cloud_bytes=r.stats["cloud_bytes"], boxes=r.stats["boxes"],
                        lift_s=cache.lift_s - lift_before, cache_bytes=cache.nbytes)
+            if job.depth == "fused":
+                res["geometry_rejected"] = rejected.get(t0, False)
         gt = ex.bev_gt(t0)
         if gt is not None:
             if gt.shape != bev.shape:
@@ -316,6 +321,14 @@ def _report(results, missing, n_labelled, n_targets_all, shard, params, ex, dept
         "missing_depth_frames": missing[:50],
         "shard": list(shard),
     }
+    checked = [r["geometry_rejected"] for r in fresh if "geometry_rejected" in r]
+    if checked:
+        frames["geometry_rejected"] = int(sum(checked))
+        if any(checked):
+            frames["geometry_rejected_hint"] = (
+                f"{sum(checked)} of {len(checked)} frame(s): the road's network depth disagrees with the ground plane "
+                "of the extrinsics (fused.geometry_check_log), so they used the network's depth; check T_base_cam "
+                "(/tf_static or --T-base-cam): --depth geometric would be wrong there")
     if missing:
         frames["missing_depth_hint"] = (f"{len(missing)} labelled frame(s) have no {depth} depth and were skipped; "
                                         + _HINT[depth].format(dir=ex.root))

@@ -53,6 +53,21 @@ def test_fused_needs_depth_pred_and_matches_geometric_when_the_network_agrees(tm
     fused = pseudolabel(d, depth="fused", config=NO_CURB, progress=False, out_dir=tmp_path / "fused")
     assert fused["depth_source"] == "fused"
     assert abs(fused["quality"]["iou"]["road"] - geo["quality"]["iou"]["road"]) < 2.0
+    assert fused["frames"]["geometry_rejected"] == 0 and "geometry_rejected_hint" not in fused["frames"]
+
+
+def test_fused_counts_and_names_the_frames_whose_road_disagrees_with_the_extrinsics(tmp_path, capsys):
+    from skyeye_ros.commands.pseudolabel import format_summary
+
+    d = write_toy_extract(tmp_path / "toy", num_frames=8)
+    ex = Extract(d)
+    for f in ex.frames:  # the network sees the road 25 % farther than the extrinsics' plane (log 0.22 > 0.07)
+        write_depth_npy(ex.path("depth_pred", f.index), ex.depth_gt(f.index) * 1.25)
+    rep = pseudolabel(d, depth="fused", config=NO_CURB, progress=False, out_dir=tmp_path / "fused")
+    assert rep["frames"]["geometry_rejected"] == 8
+    assert "8 of 8 frame(s)" in rep["frames"]["geometry_rejected_hint"]
+    assert "warning: 8 of 8 frame(s)" in format_summary({**rep, "path": "x"}) and "T_base_cam" in format_summary({**rep, "path": "x"})
+    assert "geometry_rejected" not in pseudolabel(d, depth="gt", progress=False, out_dir=tmp_path / "gt")["frames"]
 
 
 def test_depth_with_lift_ipm_warns_that_it_is_ignored(tmp_path, capsys):
