@@ -23,7 +23,7 @@ def two_frames(tmp_path_factory):
     return out
 
 
-def test_predict_depth_uses_the_shipped_model_and_reaches_abs_rel_below_0_2(two_frames, capsys):
+def test_predict_depth_uses_the_shipped_model_and_reaches_abs_rel_below_0_12(two_frames, capsys):
     assert default_checkpoint() == REPO / "models" / "depth_lite.pt"
     assert default_checkpoint().is_file(), f"models/depth_lite.pt is shipped; make it with `{TRAIN_COMMAND}`"
     assert default_checkpoint().stat().st_size <= 20 * 2**20
@@ -32,7 +32,7 @@ def test_predict_depth_uses_the_shipped_model_and_reaches_abs_rel_below_0_2(two_
     assert cli_main(["eval-depth", str(two_frames), "--max-depth", "50"]) == 0
     res = json.loads((two_frames / "depth_eval.json").read_text())
     assert res["images"] == 2 and res["median_scaling"] is False
-    assert res["mean"]["abs_rel"] < 0.2, res["mean"]
+    assert res["mean"]["abs_rel"] < 0.12, res["mean"]  # 0.055 with the session-10 file (the issue-21 target: 0.12)
 
 
 def test_missing_shipped_model_names_the_training_command(two_frames, tmp_path, monkeypatch):
