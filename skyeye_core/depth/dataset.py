@@ -19,7 +19,7 @@ import cv2
 import numpy as np
 import torch
 
-from ..classes import FV_CLASSES
+from ..classes import FV_CLASSES, FV_VEGETATION
 from ..data.extract import Extract
 from ..errors import InputError
 from ..geometry import relative_T_cami_cam0, resize_intrinsics
@@ -134,7 +134,6 @@ class DepthSamples:
         return out
 
 
-_VEGETATION = FV_CLASSES.index("vegetation")
 DYNAMIC_FV: tuple[int, ...] = tuple(FV_CLASSES.index(n) for n in ("person", "two_wheeler", "car", "truck"))
 
 
@@ -252,7 +251,7 @@ def _collect_extract(path: Path, image_wh: tuple[int, int], offsets: tuple[int, 
                     g = np.where(g > 0, g, carried_into(ex, f.index, geo_label, *propagate))
                 if geometric == "geometric" and canopy_height_m is not None and edge_classes is not None:
                     full = geometric_depth(lab, ex.K_of(f.index), ex.T_base_cam)
-                    crown = np.where((lab == _VEGETATION) & (g == 0), full, np.float32(0.0))
+                    crown = np.where((lab == FV_VEGETATION) & (g == 0), full, np.float32(0.0))
                 for j in [j for j in geo_of if j < f.index + reach]:  # no later target needs them
                     del geo_of[j]
                 geos.append(cv2.resize(g, tuple(image_wh), interpolation=cv2.INTER_NEAREST).astype(np.float16))

@@ -30,7 +30,7 @@ import numpy as np
 from ..classes import FV_CLASSES
 from .geometric import FLAT_FV, VERTICAL_FV
 
-__all__ = ["FusedDepthConfig", "fuse_depth", "ground_disagreement", "geometry_rejected"]
+__all__ = ["FusedDepthConfig", "fuse_depth", "fuse_depth_checked", "ground_disagreement", "geometry_rejected"]
 
 _ROAD = FV_CLASSES.index("road")
 
@@ -82,7 +82,13 @@ def geometry_rejected(geo_m: np.ndarray, net_m: np.ndarray, fv_labels: np.ndarra
 
 def fuse_depth(geo_m: np.ndarray, net_m: np.ndarray, fv_labels: np.ndarray,
                cfg: FusedDepthConfig = FusedDepthConfig()) -> np.ndarray:
-    """Fused z-depth (H, W) float32 metres, 0 = none.
+    """Fused z-depth (H, W) float32 metres, 0 = none (:func:`fuse_depth_checked` without the verdict)."""
+    return fuse_depth_checked(geo_m, net_m, fv_labels, cfg)[0]
+
+
+def fuse_depth_checked(geo_m: np.ndarray, net_m: np.ndarray, fv_labels: np.ndarray,
+                       cfg: FusedDepthConfig = FusedDepthConfig()) -> tuple[np.ndarray, bool]:
+    """``(fused z-depth (H, W) float32 metres (0 = none), whether the geometry check rejected the frame)``.
 
     Args:
         geo_m: (H, W) geometric depth, 0 = none.
@@ -96,7 +102,7 @@ def fuse_depth(geo_m: np.ndarray, net_m: np.ndarray, fv_labels: np.ndarray,
                          f"labels {np.shape(fv_labels)}")
     lab = np.asarray(fv_labels, dtype=np.uint8)
     if geometry_rejected(geo, net, lab, cfg):
-        return net.copy()
+        return net, True  # nan_to_num made it a fresh array
     has_geo = geo > 0
     agree = has_geo & (net > 0) & (np.abs(net - geo) <= cfg.agree_rel * geo)
     if cfg.flat_geometry:
@@ -109,4 +115,4 @@ def fuse_depth(geo_m: np.ndarray, net_m: np.ndarray, fv_labels: np.ndarray,
         lut[list(VERTICAL_FV)] = True
         fill = ~has_geo & lut[lab] & (net > 0)
         out[fill] = net[fill]
-    return out
+    return out, False

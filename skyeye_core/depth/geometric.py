@@ -30,7 +30,7 @@ from functools import lru_cache
 
 import numpy as np
 
-from ..classes import FV_CLASSES, IGNORE_ID
+from ..classes import FV_CLASSES, FV_VEGETATION, IGNORE_ID
 from ..errors import InputError
 
 __all__ = ["GeometricDepthConfig", "geometric_depth", "bottom_edge_bound", "ground_rays", "check_extrinsics", "FLAT_FV", "VERTICAL_FV",
@@ -108,9 +108,14 @@ def ground_rays(K: np.ndarray, image_hw: tuple[int, int]) -> tuple[np.ndarray, n
     return _rays(K.tobytes(), int(image_hw[0]), int(image_hw[1]))
 
 
+def _base_z_rate(rays_xy: np.ndarray, R: np.ndarray) -> np.ndarray:
+    """Base-z change per metre of camera z along rays (..., 2) (z = 1): < 0 looks down."""
+    return rays_xy[..., 0] * R[2, 0] + rays_xy[..., 1] * R[2, 1] + R[2, 2]
+
+
 def _plane_depth(rays_xy: np.ndarray, R: np.ndarray, cam_h: float, plane_h: np.ndarray | float) -> np.ndarray:
     """z-depth where rays (..., 2) (z = 1) meet ``z_base = plane_h``; 0 where they do not (in front)."""
-    down = rays_xy[..., 0] * R[2, 0] + rays_xy[..., 1] * R[2, 1] + R[2, 2]  # base-z change per metre of camera z
+    down = _base_z_rate(rays_xy, R)
     with np.errstate(divide="ignore", invalid="ignore"):
         d = (np.asarray(plane_h) - cam_h) / down
     return np.where((down < -1e-9) & np.isfinite(d) & (d > 0), d, 0.0)
@@ -137,7 +142,7 @@ def _tables(K_bytes: bytes, T_bytes: bytes, h: int, w: int, raised_m: float, max
     T = np.frombuffer(T_bytes, dtype=np.float64).reshape(4, 4)
     R, cam_h = T[:3, :3], float(T[2, 3])
     centre, edges = ground_rays(K, (h, w))
-    sees = bool((edges[h, :, 0] * R[2, 0] + edges[h, :, 1] * R[2, 1] + R[2, 2] < -1e-9).any())
+    sees = bool((_base_z_rate(edges[h], R) < -1e-9).any())
     flat = np.stack([_plane_depth(centre, R, cam_h, 0.0), _plane_depth(centre, R, cam_h, raised_m)])
     edge = np.stack([_plane_depth(edges, R, cam_h, 0.0), _plane_depth(edges, R, cam_h, raised_m)])
     flat[flat > max_m] = 0.0
@@ -149,7 +154,7 @@ def _tables(K_bytes: bytes, T_bytes: bytes, h: int, w: int, raised_m: float, max
     with np.errstate(divide="ignore"):
         nr = centre[..., 0] * n[0] + centre[..., 1] * n[1] + n[2]
         inv_nr = np.where(nr > 1e-9, 1.0 / np.where(nr > 1e-9, nr, 1.0), 0.0)
-    up = centre[..., 0] * R[2, 0] + centre[..., 1] * R[2, 1] + R[2, 2]
+    up = _base_z_rate(centre, R)
     out = _Tables(flat.astype(np.float32), edge.astype(np.float32), inv_nr.astype(np.float32), sees,
                   up.astype(np.float32), cam_h)
     for a in (out.flat, out.edge, out.inv_nr, out.up):
@@ -161,7 +166,6 @@ _LUT_FLAT = np.zeros(256, bool)
 _LUT_FLAT[list(FLAT_FV)] = True
 _LUT_VERT = np.zeros(256, bool)
 _LUT_VERT[list(VERTICAL_FV)] = True
-_VEGETATION = FV_CLASSES.index("vegetation")
 _LUT_RAISED = np.zeros(256, np.intp)
 _LUT_RAISED[list(RAISED_FV)] = 1
 
@@ -222,7 +226,7 @@ def geometric_depth(fv_labels: np.ndarray, K: np.ndarray, T_base_cam: np.ndarray
     ok &= t > 0
     if cfg.canopy_height_m is not None:  # height of the pixel's point above the plane its run stands on
         above = tb.cam_h + t * tb.up - np.where(which == 1, np.float32(cfg.raised_height_m), np.float32(0.0))
-        ok &= ~((lab8 == _VEGETATION) & (above > cfg.canopy_height_m))
+        ok &= ~((lab8 == FV_VEGETATION) & (above > cfg.canopy_height_m))
     out[ok] = t[ok]
     out[out > cfg.max_depth_m] = 0.0
     return out

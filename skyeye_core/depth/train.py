@@ -132,20 +132,17 @@ def _without_steps(config: dict) -> dict:
 _NET_FIELDS = ("encoder", "decoder", "min_depth_m", "max_depth_m")  # what must match for --init weights to mean the same
 
 
-def _init_weights(init: Path, cfg: DepthConfig) -> dict:
-    """The model state dict of checkpoint ``init``, checked against the network of ``cfg``."""
+def _init_weights(init: Path, cfg: DepthConfig) -> tuple[dict, dict]:
+    """``(model state dict, {"path", "sha256_16"})`` of checkpoint ``init``, checked against the network of ``cfg``."""
     if not init.is_file():
         raise InputError(f"{init}: --init checkpoint not found")
-    src = load_checkpoint(init)
-    try:
-        have = depth_config_to_dict(depth_config_from_dict(src["config"], f"{init}:config"))
-    except KeyError:
-        raise InputError(f"{init}: not a depth checkpoint (no config/model); expected a skyeye train-depth file") from None
+    src = load_checkpoint(init)  # refuses anything but a depth checkpoint, naming the file
+    have = depth_config_to_dict(depth_config_from_dict(src["config"], f"{init}:config"))
     want = depth_config_to_dict(cfg)
     for key in _NET_FIELDS:
         if have[key] != want[key]:
             raise InputError(f"{init}: config.{key} is {have[key]}, the run's network needs {want[key]}")
-    return src["model"]
+    return src["model"], {"path": str(init), "sha256_16": checkpoint_digest(init)}
 
 
 def _train(extracts, cfg: DepthConfig, out: Path, val, overwrite: bool, time_limit_s, progress: bool, log,
@@ -155,7 +152,8 @@ def _train(extracts, cfg: DepthConfig, out: Path, val, overwrite: bool, time_lim
     if not extracts:
         raise InputError("no extract directory given")
     state = None
-    init_model = _init_weights(Path(init), cfg) if init is not None and (overwrite or not out.exists()) else None
+    init_model, init_of = (_init_weights(Path(init), cfg) if init is not None and (overwrite or not out.exists())
+                           else (None, None))
     if out.exists() and not overwrite:
         state = load_checkpoint(out)
         # a checkpoint written before a config field existed reads with that field's default
@@ -206,8 +204,8 @@ def _train(extracts, cfg: DepthConfig, out: Path, val, overwrite: bool, time_lim
         log(f"train-depth: weights from {init}")
     log(f"train-depth: {len(data)} samples from {len(extracts)} extract(s), {total} steps of {tc.batch_size}, "
         f"input {cfg.image_wh[0]}x{cfg.image_wh[1]}, {sum(p.numel() for p in net.parameters()) / 1e6:.2f} M params")
-    init_of = state.get("init") if state is not None else (
-        {"path": str(init), "sha256_16": checkpoint_digest(init)} if init_model is not None else None)
+    if state is not None:
+        init_of = state.get("init")
     net.train()
     decay_step = int(tc.lr_decay_at * total)
     t_start = time.perf_counter()

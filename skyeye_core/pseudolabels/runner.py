@@ -35,7 +35,7 @@ from ..config import config_from_dict, config_to_dict, replace_config
 from ..data.extract import Extract
 from ..data.files import atomic_write_json, read_label_png, write_label_png
 from ..data.merge import parse_shard, shard_range
-from ..depth.fused import fuse_depth, geometry_rejected
+from ..depth.fused import fuse_depth_checked
 from ..depth.geometric import check_extrinsics, geometric_depth
 from ..errors import InputError
 from ..evaluate.confusion import ConfusionMeter, confusion_matrix
@@ -156,9 +156,8 @@ def _run_job(job: _Job, on_done=None) -> list[dict]:
         geo = geometric_depth(fv(i), ex.K_of(i), ex.T_base_cam, cfg.geometric)
         if job.depth == "geometric":
             return geo
-        net = _read_depth(ex, "pred", i, (h, w))
-        rejected[i] = geometry_rejected(geo, net, fv(i), cfg.fused)
-        return fuse_depth(geo, net, fv(i), cfg.fused)
+        fused, rejected[i] = fuse_depth_checked(geo, _read_depth(ex, "pred", i, (h, w)), fv(i), cfg.fused)
+        return fused
 
     def load(i: int):
         return lift_frame(fv(i), depth_of(i), ex.K_of(i), grid, cfg)
