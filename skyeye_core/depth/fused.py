@@ -7,7 +7,8 @@ Rule, per pixel (``geo`` = :func:`~skyeye_core.depth.geometric.geometric_depth`,
 1. both known and ``|net - geo| <= agree_rel * geo``: **net** (the network agrees with the ground plane);
 2. ``geo`` known otherwise (the network disagrees, or has no depth there): **geo**;
 3. ``geo`` unknown, a vertical class (a facade above a car, a run on the image's bottom edge): **net** when
-   ``fill_vertical`` (the only depth there is), else none; flat classes and sky/unknown: none.
+   ``fill_vertical`` (the only depth there is; ``fill_classes`` narrows it to some classes), else none; flat
+   classes and sky/unknown: none.
 
 So everything the geometry can place is within ``agree_rel`` of it, and the network only adds what the
 geometry cannot see.
@@ -40,6 +41,7 @@ class FusedDepthConfig:
     """Attributes:
         agree_rel: relative tolerance within which the network's depth counts as agreeing with the geometry.
         fill_vertical: vertical-class pixels without a ground contact take the network's depth.
+        fill_classes: with ``fill_vertical``, only these vertical classes (FV names) are filled; None = all of them.
         flat_geometry: flat-class pixels always take the geometry (rule 0).
         geometry_check_log: median ``|log(net / geo)|`` on the road above which a frame's geometry is rejected
             (the network's depth everywhere); None = no check.
@@ -48,6 +50,7 @@ class FusedDepthConfig:
 
     agree_rel: float = 0.15
     fill_vertical: bool = False
+    fill_classes: tuple[str, ...] | None = None
     flat_geometry: bool = True
     geometry_check_log: float | None = 0.07
     geometry_check_min_px: int = 500
@@ -57,6 +60,11 @@ class FusedDepthConfig:
             raise ValueError(f"agree_rel must be >= 0, got {self.agree_rel}")
         if self.geometry_check_log is not None and not self.geometry_check_log > 0:
             raise ValueError(f"geometry_check_log must be > 0 or None, got {self.geometry_check_log}")
+        if self.fill_classes is not None:
+            names = [FV_CLASSES[i] for i in VERTICAL_FV]
+            bad = [c for c in self.fill_classes if c not in names]
+            if bad:
+                raise ValueError(f"fill_classes: {bad[0]!r} is not a vertical FV class; expected some of {names}")
         if self.geometry_check_min_px < 1:
             raise ValueError(f"geometry_check_min_px must be >= 1, got {self.geometry_check_min_px}")
 
@@ -112,7 +120,7 @@ def fuse_depth_checked(geo_m: np.ndarray, net_m: np.ndarray, fv_labels: np.ndarr
     out = np.where(agree, net, np.where(has_geo, geo, 0.0)).astype(np.float32)
     if cfg.fill_vertical:
         lut = np.zeros(256, bool)
-        lut[list(VERTICAL_FV)] = True
+        lut[list(VERTICAL_FV) if cfg.fill_classes is None else [FV_CLASSES.index(c) for c in cfg.fill_classes]] = True
         fill = ~has_geo & lut[lab] & (net > 0)
         out[fill] = net[fill]
     return out, False

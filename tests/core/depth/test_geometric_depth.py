@@ -131,6 +131,23 @@ def test_fused_picks_the_geometry_where_the_network_is_perturbed():
     assert (f2[5:20, 60:70] == 0).all()
 
 
+def test_fused_fill_classes_fill_only_the_named_vertical_classes():
+    T = make_T_base_cam(0.0, CAM_H, 1.2)
+    lab = _scene(30)
+    lab[5:20, 60:70] = BUILDING  # standing on the car below: no geometry
+    lab[20:40, 60:90] = CAR
+    lab[H - 2:, 0:10] = CAR  # a car on the image's bottom edge: no geometry either
+    geo = geometric_depth(lab, K, T)
+    assert (geo[5:20, 60:70] == 0).all() and (geo[H - 2:, 0:10] == 0).all()
+    net = np.full(geo.shape, 7.0, np.float32)
+    f = fuse_depth(geo, net, lab, FusedDepthConfig(agree_rel=0.0, fill_vertical=True, fill_classes=("car", "truck")))
+    assert np.allclose(f[H - 2:, 0:10], 7.0)  # the cut car: the network
+    assert (f[5:20, 60:70] == 0).all()  # the facade is not a fill class: none
+    assert np.allclose(f[20:40, 60:90], geo[20:40, 60:90])  # agree_rel 0: the geometry wherever it has depth
+    with pytest.raises(ValueError, match="fill_classes.*'road'"):
+        FusedDepthConfig(fill_classes=("road",))
+
+
 def test_a_tree_crown_above_the_canopy_height_gets_no_stixel_depth_its_trunk_and_a_car_keep_theirs():
     VEG = FV_CLASSES.index("vegetation")
     T = make_T_base_cam(0.0, CAM_H, 1.2)
