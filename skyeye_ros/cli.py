@@ -38,6 +38,7 @@ COMMANDS: tuple[str, ...] = (
     "train_depth",
     "predict_depth",
     "eval_depth",
+    "check_extrinsics",
     "pseudolabel",
     "model_report",
     "train",

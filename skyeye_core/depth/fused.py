@@ -46,6 +46,10 @@ class FusedDepthConfig:
         geometry_check_log: median ``|log(net / geo)|`` on the road above which a frame's geometry is rejected
             (the network's depth everywhere); None = no check.
         geometry_check_min_px: road pixels with both depths needed for the check (fewer: no check).
+        recalibrate_deg: used by the pseudolabel runner, not per frame: when the road plane of the network's depth
+            over the drive (:func:`skyeye_core.depth.ground_fit.estimate_ground`) is tilted by more than this
+            (pitch or roll, degrees) from the extrinsics' ground plane, the geometry of every frame (and the camera
+            poses of the lift) use the corrected extrinsics; None = never.
     """
 
     agree_rel: float = 0.15
@@ -54,6 +58,7 @@ class FusedDepthConfig:
     flat_geometry: bool = True
     geometry_check_log: float | None = 0.07
     geometry_check_min_px: int = 500
+    recalibrate_deg: float | None = 0.5
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.agree_rel) and self.agree_rel >= 0):
@@ -65,6 +70,8 @@ class FusedDepthConfig:
             bad = [c for c in self.fill_classes if c not in names]
             if bad:
                 raise ValueError(f"fill_classes: {bad[0]!r} is not a vertical FV class; expected some of {names}")
+        if self.recalibrate_deg is not None and not (math.isfinite(self.recalibrate_deg) and self.recalibrate_deg > 0):
+            raise ValueError(f"recalibrate_deg must be > 0 degrees or None, got {self.recalibrate_deg}")
         if self.geometry_check_min_px < 1:
             raise ValueError(f"geometry_check_min_px must be >= 1, got {self.geometry_check_min_px}")
 

@@ -17,6 +17,9 @@ fused:
   agree_rel: 0.15         # network depth within 15 % of the geometry counts as agreeing (then it is used)
   fill_vertical: false    # true: vertical pixels without a ground contact take the network depth (val: worse)
   flat_geometry: true     # road, sidewalk, terrain always take the plane (val: road 88 -> 91)
+  geometry_check_log: 0.07  # a frame whose road (network) disagrees with the extrinsics' plane by more: network depth
+  recalibrate_deg: 0.5    # the drive's road (network) tilted more than this from the extrinsics' plane: the geometry
+                          # uses the corrected extrinsics (report extrinsics_check; null = never)
 accumulate: true          # false = t0 alone (Table 3 "no accumulation")
 lift: depth               # depth | ipm (Table 3 "IPM instead of depth": flat-ground back-projection)
 dynamic_mode: box         # box | cluster (no boxes) | points (no clustering, no boxes)

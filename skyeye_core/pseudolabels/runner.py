@@ -37,9 +37,10 @@ from ..data.files import atomic_write_json, read_label_png, write_label_png
 from ..data.merge import parse_shard, shard_range
 from ..depth.fused import fuse_depth_checked
 from ..depth.geometric import check_extrinsics, geometric_depth
+from ..depth.ground_fit import estimate_extract_ground
 from ..errors import InputError
 from ..evaluate.confusion import ConfusionMeter, confusion_matrix
-from ..geometry import T_cam0_cami, bev_fov_mask, levelled_T_grid_cam, picture_to_tensor, tensor_to_picture
+from ..geometry import T_cam0_cami, bev_fov_mask, inv_T, levelled_T_grid_cam, picture_to_tensor, tensor_to_picture
 from ..progress import progress as progress_bar
 from .config import DEPTH_SOURCES, PseudolabelConfig, load_pseudolabel_config
 from .ipm import ipm_depth_map
@@ -66,6 +67,7 @@ class _Job:
     targets: tuple[tuple[int, tuple[int, ...]], ...]  # (t0, source frames)
     vis: tuple[int, ...]
     resume: bool
+    T_base_cam: tuple | None = None  # fused: extrinsics corrected from the network's road (None = the extract's)
 
 
 def _has_depth(ex: Extract, depth: str, i: int) -> bool:
@@ -133,6 +135,13 @@ def _run_job(job: _Job, on_done=None) -> list[dict]:
     w, h = ex.image_wh
     fov = bev_fov_mask(grid, ex.K, (w, h)) if cfg.fov_mask else None
     ipm = ipm_depth_map(ex.K, (w, h), ex.T_base_cam, cfg.ipm_camera_height_m, cfg.max_depth_m) if cfg.lift == "ipm" else None
+    T_bc = ex.T_base_cam if job.T_base_cam is None else np.asarray(job.T_base_cam, np.float64)
+    # camera poses with the corrected extrinsics: T_odom_cam' = T_odom_base T_base_cam' = T_odom_cam T_base_cam^-1 T_base_cam'
+    fix = None if job.T_base_cam is None else inv_T(ex.T_base_cam) @ T_bc
+
+    def pose(i: int) -> np.ndarray:
+        return ex.frames[i].T_odom_cam if fix is None else ex.frames[i].T_odom_cam @ fix
+
     labels: dict[int, np.ndarray] = {}
     rejected: dict[int, bool] = {}  # fused: frames whose geometry the check rejected (the network's depth used)
 
@@ -153,7 +162,7 @@ def _run_job(job: _Job, on_done=None) -> list[dict]:
             return ipm
         if job.depth in ("pred", "gt"):
             return _read_depth(ex, job.depth, i, (h, w))
-        geo = geometric_depth(fv(i), ex.K_of(i), ex.T_base_cam, cfg.geometric)
+        geo = geometric_depth(fv(i), ex.K_of(i), T_bc, cfg.geometric)
         if job.depth == "geometric":
             return geo
         fused, rejected[i] = fuse_depth_checked(geo, _read_depth(ex, "pred", i, (h, w)), fv(i), cfg.fused)
@@ -175,10 +184,10 @@ def _run_job(job: _Job, on_done=None) -> list[dict]:
             res["resumed"] = True
         else:
             clouds, Ts = [], []
-            T0 = ex.frames[t0].T_odom_cam
+            T0 = pose(t0)
             for i in sources:
                 clouds.append(cache.get(i))
-                Ts.append(T_cam0_cami(T0, ex.frames[i].T_odom_cam))
+                Ts.append(T_cam0_cami(T0, pose(i)))
             depth0 = None
             if cfg.dynamic_consistency and (cfg.depth_consistency_rel is not None or cfg.free_space_check):
                 depth0 = depth_of(t0)
@@ -257,10 +266,14 @@ def run_pseudolabel(
     targets = [targets_all[j] for j in shard_range(len(targets_all), si, sn)]
     vis = tuple(t for k, (t, _) in enumerate(targets_all) if cfg.vis_every and k % cfg.vis_every == 0)
     out = Path(out_dir) if out_dir is not None else ex.root / "pseudolabels"
+    recal = _recalibration(ex, cfg, targets_all) if depth == "fused" and cfg.lift != "ipm" else None
+    T_fix = tuple(map(tuple, recal["T_base_cam_corrected"])) if recal and recal["applied"] else None
     params = {"depth": "ipm" if cfg.lift == "ipm" else depth, "windows": {
         "source": "windows.json", "pseudolabel_before": ex.window_config.pseudolabel_before,
         "pseudolabel_after": ex.window_config.pseudolabel_after}, "config": config_to_dict(cfg), "grid": ex.grid.to_dict(),
               "extract_fingerprint": ex.manifest.get("fingerprint")}
+    if T_fix is not None:
+        params["T_base_cam_corrected"] = [list(r) for r in T_fix]  # resume only with the same correction
     ppath = out / "params.json"
     resume = False
     if ppath.is_file():
@@ -274,7 +287,7 @@ def run_pseudolabel(
                              "--overwrite to replace them or choose another output directory")
     (out / "vis").mkdir(parents=True, exist_ok=True)
     atomic_write_json(ppath, params)
-    jobs = [_Job(str(ex.root), str(out), depth, config_to_dict(cfg), tuple(c), vis, resume)
+    jobs = [_Job(str(ex.root), str(out), depth, config_to_dict(cfg), tuple(c), vis, resume, T_fix)
             for c in _chunks(targets, int(workers)) if c]
     results: list[dict] = []
     bar = progress_bar(total=len(targets), desc="pseudolabel", unit="frame", enabled=progress)
@@ -289,10 +302,33 @@ def run_pseudolabel(
     bar.close()
     report = _report(results, missing, n_labelled, len(targets_all), (si, sn), params, ex, depth,
                      time.perf_counter() - t_start, int(workers))
+    if recal is not None:
+        report["extrinsics_check"] = recal
     name = "report.json" if sn == 1 else f"report.shard-{si}-of-{sn}.json"
     write_report(out / name, report)
     report["path"] = str(out / name)
     return report
+
+
+def _recalibration(ex: Extract, cfg: PseudolabelConfig, targets: list) -> dict | None:
+    """``fused``: the drive's road plane in the network's depth (every 2nd target frame) against the extrinsics'
+    (:func:`skyeye_core.depth.ground_fit.estimate_ground`); ``applied`` when the tilt exceeds
+    ``fused.recalibrate_deg``. None when the check is off or no frame has enough road."""
+    if cfg.fused.recalibrate_deg is None:
+        return None
+    est = estimate_extract_ground(ex, "pred", sorted({t for t, _ in targets}), every=2)
+    if est is None:
+        return None
+    out = est.to_dict()
+    out["applied"] = bool(max(abs(est.pitch_deg), abs(est.roll_deg)) > cfg.fused.recalibrate_deg)
+    out["threshold_deg"] = cfg.fused.recalibrate_deg
+    if out["applied"]:
+        out["hint"] = (f"the road in the network's depth is tilted by pitch {est.pitch_deg:+.2f} / roll "
+                       f"{est.roll_deg:+.2f} degrees (camera {est.height_m:.3f} m above it, T_base_cam says "
+                       f"{est.recorded_height_m:.3f} m) from the ground plane of {ex.root / 'manifest.json'}: "
+                       "T_base_cam; the geometry used the corrected extrinsics. Fix /tf_static or re-extract with "
+                       f"--T-base-cam '{est.T_base_cam_arg()}'")
+    return out
 
 
 def _report(results, missing, n_labelled, n_targets_all, shard, params, ex, depth, wall_s, workers) -> dict:

@@ -37,6 +37,8 @@ def format_summary(report: dict) -> str:
         lines.append("  " + f["missing_depth_hint"])
     if f.get("geometry_rejected_hint"):
         lines.append("  warning: " + f["geometry_rejected_hint"])
+    if report.get("extrinsics_check", {}).get("hint"):
+        lines.append("  warning: " + report["extrinsics_check"]["hint"])
     if q["evaluated_frames"]:
         ious = "  ".join(f"{k} {v:.1f}" for k, v in q["iou"].items())
         lines.append(f"IoU vs bev_gt ({q['evaluated_frames']} frames): {ious}  | mIoU {q['miou']:.1f}  "

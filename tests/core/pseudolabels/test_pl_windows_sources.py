@@ -8,6 +8,7 @@ from pl_toy_world import write_toy_extract
 
 from skyeye_core.data import Extract, WindowConfig
 from skyeye_core.data.files import write_depth_npy
+from skyeye_core.depth.fused import FusedDepthConfig
 from skyeye_core.depth.geometric import GeometricDepthConfig
 from skyeye_core.errors import InputError
 from skyeye_core.pseudolabels.config import PseudolabelConfig
@@ -85,3 +86,61 @@ def test_geometric_without_extrinsics_says_what_is_needed(tmp_path):
     (d / "manifest.json").write_text(json.dumps(m))
     with pytest.raises(InputError, match="tf_static"):
         pseudolabel(d, depth="geometric", progress=False)
+
+
+def _miscalibrate(d, pitch_error_deg: float) -> None:
+    """Rewrite the toy extract as if /tf_static had the camera pitched ``pitch_error_deg`` further down than it is:
+    the manifest's T_base_cam and every frame's T_odom_cam = T_odom_base T_base_cam (what `skyeye extract` writes)."""
+    import math
+
+    from skyeye_core.geometry import inv_T, make_T, rpy_to_R
+
+    m = json.loads((d / "manifest.json").read_text())
+    T_true = np.asarray(m["T_base_cam"], np.float64).reshape(4, 4)
+    T_wrong = make_T(rpy_to_R(0.0, math.radians(pitch_error_deg), 0.0) @ T_true[:3, :3], T_true[:3, 3])
+    m["T_base_cam"] = T_wrong.reshape(-1).tolist()
+    (d / "manifest.json").write_text(json.dumps(m))
+    rows = [json.loads(line) for line in (d / "frames.jsonl").read_text().splitlines() if line.strip()]
+    for r in rows:
+        T = np.asarray(r["T_odom_cam"], np.float64).reshape(4, 4) @ inv_T(T_true) @ T_wrong
+        r["T_odom_cam"] = T.reshape(-1).tolist()
+    (d / "frames.jsonl").write_text("".join(json.dumps(r) + "\n" for r in rows))
+
+
+def test_fused_recalibrates_a_pitch_error_from_the_networks_road_and_says_how_to_fix_it(tmp_path):
+    from skyeye_ros.commands.pseudolabel import format_summary
+
+    d = write_toy_extract(tmp_path / "toy", num_frames=8)
+    ex = Extract(d)
+    for f in ex.frames:  # a network as good as the GT: it sees the true road
+        write_depth_npy(ex.path("depth_pred", f.index), ex.depth_gt(f.index))
+    good = pseudolabel(d, depth="geometric", config=NO_CURB, progress=False, out_dir=tmp_path / "good")
+    good_fused = pseudolabel(d, depth="fused", config=NO_CURB, progress=False, out_dir=tmp_path / "good_fused")
+    assert not good_fused["extrinsics_check"]["applied"] and abs(good_fused["extrinsics_check"]["pitch_correction_deg"]) < 0.01
+    T_true = Extract(d).T_base_cam
+    _miscalibrate(d, 2.0)
+    bad = pseudolabel(d, depth="geometric", config=NO_CURB, progress=False, out_dir=tmp_path / "bad")
+    fused = pseudolabel(d, depth="fused", config=NO_CURB, progress=False, out_dir=tmp_path / "fused")
+    chk = fused["extrinsics_check"]
+    assert chk["applied"] and chk["pitch_correction_deg"] == pytest.approx(-2.0, abs=0.05)
+    assert np.allclose(np.asarray(chk["T_base_cam_corrected"]), T_true, atol=2e-3)
+    assert fused["frames"]["geometry_rejected"] == 0  # the corrected plane agrees with the network
+    assert bad["quality"]["miou"] < good["quality"]["miou"] - 5  # a 2-degree error costs the geometry ...
+    assert fused["quality"]["miou"] == pytest.approx(good_fused["quality"]["miou"], abs=1.0)  # ... the correction wins it back
+    assert "--T-base-cam '" in format_summary({**fused, "path": "x"})
+    off = PseudolabelConfig(geometric=NO_CURB.geometric, fused=FusedDepthConfig(recalibrate_deg=None))
+    assert "extrinsics_check" not in pseudolabel(d, depth="fused", config=off, progress=False, out_dir=tmp_path / "off")
+
+
+def test_check_extrinsics_cli_reports_the_pitch_error_and_exits_3_and_names_missing_depth(tmp_path, capsys):
+    d = write_toy_extract(tmp_path / "toy", num_frames=6)
+    assert cli_main(["check-extrinsics", str(d)]) == 1  # no depth_pred/ yet: one line naming what to run
+    assert "predict-depth" in capsys.readouterr().err
+    assert cli_main(["check-extrinsics", str(d), "--depth", "gt", "--json", str(tmp_path / "ok.json")]) == 0
+    assert "agrees" in capsys.readouterr().out
+    _miscalibrate(d, -1.0)  # recorded 1 degree less down than the camera looks
+    assert cli_main(["check-extrinsics", str(d), "--depth", "gt", "--json", str(tmp_path / "bad.json")]) == 3
+    out = capsys.readouterr().out
+    rep = json.loads((tmp_path / "bad.json").read_text())
+    assert rep["wrong"] and rep["pitch_correction_deg"] == pytest.approx(1.0, abs=0.05) and "--T-base-cam '" in out
+    assert cli_main(["check-extrinsics", str(d), "--depth", "gt", "--tolerance-deg", "2"]) == 0
