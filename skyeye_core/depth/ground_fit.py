@@ -43,10 +43,10 @@ def road_points(depth_m: np.ndarray, fv_labels: np.ndarray, K: np.ndarray, min_m
     Args:
         depth_m: (H, W) z-depth, 0 / non-finite = none. fv_labels: (H, W) FV ids. K: (3, 3) of that image size.
     """
+    if np.shape(depth_m) != np.shape(fv_labels):
+        raise ValueError(f"road_points: depth {np.shape(depth_m)} and labels {np.shape(fv_labels)} differ in size")
     d = np.asarray(depth_m, np.float64)[::stride, ::stride]
     lab = np.asarray(fv_labels)[::stride, ::stride]
-    if d.shape != lab.shape:
-        raise ValueError(f"road_points: depth {np.shape(depth_m)} and labels {np.shape(fv_labels)} differ in size")
     v, u = np.nonzero((lab == _ROAD) & np.isfinite(d) & (d >= min_m) & (d <= max_m))
     z = d[v, u]
     Kinv = np.linalg.inv(np.asarray(K, np.float64))
@@ -57,7 +57,7 @@ def road_points(depth_m: np.ndarray, fv_labels: np.ndarray, K: np.ndarray, min_m
 def fit_plane(points: np.ndarray, min_points: int = 200, refits: int = 2, k_sigma: float = 3.0
               ) -> tuple[np.ndarray, float, float] | None:
     """Plane through ``points`` (N, 3) camera frame: ``(n_up (3,), height_m, rms_m)`` with ``n_up . p = -height_m``
-    on the plane, ``n_up`` the unit normal pointing up (``n_up[1] < 0``: camera -y), ``height_m`` the camera's
+    on the plane, ``n_up`` the unit normal on the camera's side of the plane (up for a camera above the road), ``height_m`` the camera's
     distance above it, ``rms_m`` the inliers' residual; None with fewer than ``min_points`` (inliers)."""
     P = np.asarray(points, np.float64)
     keep = np.ones(len(P), bool)
@@ -66,7 +66,7 @@ def fit_plane(points: np.ndarray, min_points: int = 200, refits: int = 2, k_sigm
             return None
         c = P[keep].mean(0)
         n = np.linalg.svd(P[keep] - c, full_matrices=False)[2][2]
-        if n[1] > 0:
+        if c @ n > 0:  # the camera is above the road: its points have n_up . p = -height < 0
             n = -n
         r = (P - c) @ n
         if it < refits:
@@ -84,14 +84,16 @@ def extrinsics_plane(T_base_cam: np.ndarray) -> tuple[np.ndarray, float]:
 def tilt_deg(T_base_cam: np.ndarray, n_up_cam: np.ndarray) -> tuple[float, float]:
     """``(pitch, roll)`` degrees of the road's up vector ``n_up_cam`` in the recorded base frame: the rotations about
     base y and x that bring it onto base z (the correction to apply to the recorded extrinsics). A camera recorded
-    2 degrees further down than it is gives pitch -2 (the ROS pitch of the optical frame is then 2 degrees too large)."""
+    2 degrees further down than it is gives pitch -2 (for the optical frame in base_link, whose ROS roll is
+    -90 - camera pitch, the recorded roll is then 2 degrees too negative: -92 instead of -90 for a level camera)."""
     m = np.asarray(T_base_cam, np.float64)[:3, :3] @ np.asarray(n_up_cam, np.float64)
     return math.degrees(math.atan2(-m[0], m[2])), math.degrees(math.atan2(m[1], m[2]))
 
 
 def corrected_T_base_cam(T_base_cam: np.ndarray, n_up_cam: np.ndarray, height_m: float) -> np.ndarray:
-    """``T_base_cam`` (4, 4) rotated by the smallest rotation that makes its base z the road's up vector (no yaw
-    change), with the camera ``height_m`` above the road (x, y kept)."""
+    """``T_base_cam`` (4, 4) rotated by the smallest rotation that makes its base z the road's up vector (its axis
+    is horizontal, so the heading changes only to second order: 0.03 degrees for a 2 / 1.5 degree tilt), with the
+    camera ``height_m`` above the road (x, y kept)."""
     T = np.asarray(T_base_cam, np.float64).copy()
     m = T[:3, :3] @ (np.asarray(n_up_cam, np.float64) / np.linalg.norm(n_up_cam))
     ez = np.array([0.0, 0.0, 1.0])
@@ -115,7 +117,9 @@ class GroundEstimate:
         pitch_deg, roll_deg: median correction (:func:`tilt_deg`); pitch_mad_deg, roll_mad_deg: per-frame spread.
         height_m: median camera height above the road the depth sees; recorded_height_m: ``T_base_cam``'s.
         rms_m: median per-frame plane residual.
-        T_corrected: (4, 4) :func:`corrected_T_base_cam` of the median up vector and height.
+        T_corrected: (4, 4) :func:`corrected_T_base_cam` of the median up vector; its height is the recorded one
+            unless the fitted one differs by more than ``height_tolerance_rel`` (the network's metric scale is
+            only that good: it was learnt from a recorded height), then the fitted one.
     """
 
     frames_used: int
@@ -146,9 +150,11 @@ class GroundEstimate:
 
 
 def estimate_ground(frames, T_base_cam: np.ndarray, min_m: float = 3.0, max_m: float = 40.0, stride: int = 2,
-                    min_points: int = 200) -> GroundEstimate | None:
+                    min_points: int = 200, height_tolerance_rel: float = 0.05) -> GroundEstimate | None:
     """Drive-level road plane from ``frames``, an iterable of ``(depth_m (H, W), fv_labels (H, W), K (3, 3))``;
-    None when no frame has ``min_points`` road points in ``[min_m, max_m]``."""
+    None when no frame has ``min_points`` road points (after the ``stride``) in ``[min_m, max_m]``.
+    ``height_tolerance_rel``: the corrected extrinsics keep the recorded camera height unless the fitted one differs
+    by more than this fraction (calibrated drives, shipped network: +0.8 ... +1.4 %)."""
     ups, hs, rms, seen = [], [], [], 0
     for depth_m, labels, K in frames:
         seen += 1
@@ -164,10 +170,10 @@ def estimate_ground(frames, T_base_cam: np.ndarray, min_m: float = 3.0, max_m: f
     tilts = np.array([tilt_deg(T_base_cam, n) for n in ups])
     pitch, roll = tilt_deg(T_base_cam, up)
     mad = np.median(np.abs(tilts - np.median(tilts, 0)), 0) * 1.4826
-    h = float(np.median(hs))
-    return GroundEstimate(len(ups), seen, pitch, roll, float(mad[0]), float(mad[1]), h,
-                          float(np.asarray(T_base_cam)[2, 3]), float(np.median(rms)),
-                          corrected_T_base_cam(T_base_cam, up, h))
+    h, h_rec = float(np.median(hs)), float(np.asarray(T_base_cam)[2, 3])
+    h_new = h if abs(h / h_rec - 1.0) > height_tolerance_rel else h_rec
+    return GroundEstimate(len(ups), seen, pitch, roll, float(mad[0]), float(mad[1]), h, h_rec, float(np.median(rms)),
+                          corrected_T_base_cam(T_base_cam, up, h_new))
 
 
 def estimate_extract_ground(extract_dir, depth: str = "pred", frames=None, every: int = 2) -> GroundEstimate | None:
@@ -188,7 +194,8 @@ def estimate_extract_ground(extract_dir, depth: str = "pred", frames=None, every
     T = check_extrinsics(ex.T_base_cam, f"{ex.root / 'manifest.json'}: T_base_cam")
     kind = "depth_pred" if depth == "pred" else "depth_gt"
     idx = [f.index for f in ex.frames] if frames is None else list(frames)
-    idx = [i for i in idx if ex.frames[i].labelled and ex.path(kind, i).is_file()][:: max(1, int(every))]
+    idx = [i for i in idx if ex.frames[i].labelled and bool(ex.frames[i].has.get("fv_semantic", True))
+           and ex.path(kind, i).is_file()][:: max(1, int(every))]
     if not idx:
         hint = "run `skyeye predict-depth` first" if depth == "pred" else "the bag had no depth topic"
         raise InputError(f"{ex.root}: no labelled frame has {kind}/ ({hint}); the check needs FV labels and depth")
@@ -196,9 +203,11 @@ def estimate_extract_ground(extract_dir, depth: str = "pred", frames=None, every
     def read(i: int):
         d = ex.depth_pred(i) if depth == "pred" else ex.depth_gt(i)
         lab = ex.fv_semantic(i)
-        if lab is None or d is None or d.shape != lab.shape:
+        if lab is None:
+            raise InputError(f"{ex.path('fv_semantic', i)}: missing or unreadable; expected the FV label of frame {i}")
+        if d is None or d.shape != lab.shape:
             raise InputError(f"{ex.path(kind, i)}: depth {None if d is None else d.shape}, expected the FV label's size "
-                             f"{None if lab is None else lab.shape}")
+                             f"{lab.shape}")
         return d, lab, ex.K_of(i)
 
     return estimate_ground((read(i) for i in idx), T)

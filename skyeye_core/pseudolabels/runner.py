@@ -266,7 +266,7 @@ def run_pseudolabel(
     targets = [targets_all[j] for j in shard_range(len(targets_all), si, sn)]
     vis = tuple(t for k, (t, _) in enumerate(targets_all) if cfg.vis_every and k % cfg.vis_every == 0)
     out = Path(out_dir) if out_dir is not None else ex.root / "pseudolabels"
-    recal = _recalibration(ex, cfg, targets_all) if depth == "fused" and cfg.lift != "ipm" else None
+    recal = _recalibration(ex, cfg, targets_all) if depth == "fused" and cfg.lift != "ipm" and targets_all else None
     T_fix = tuple(map(tuple, recal["T_base_cam_corrected"])) if recal and recal["applied"] else None
     params = {"depth": "ipm" if cfg.lift == "ipm" else depth, "windows": {
         "source": "windows.json", "pseudolabel_before": ex.window_config.pseudolabel_before,
@@ -281,10 +281,13 @@ def run_pseudolabel(
             prev = json.loads(ppath.read_text())
         except (OSError, json.JSONDecodeError):
             prev = None
-        resume = prev == json.loads(json.dumps(params)) and not overwrite
+        now = json.loads(json.dumps(params))
+        resume = prev == now and not overwrite
         if not resume and not overwrite:
-            raise InputError(f"{out}: holds pseudolabels made with other parameters (params.json differs); pass "
-                             "--overwrite to replace them or choose another output directory")
+            keys = sorted(k for k in set(now) | set(prev or {}) if (prev or {}).get(k) != now.get(k))
+            raise InputError(f"{out}: holds pseudolabels made with other parameters (params.json differs in "
+                             f"{', '.join(keys) or 'its format'}); pass --overwrite to replace them or choose another "
+                             "output directory")
     (out / "vis").mkdir(parents=True, exist_ok=True)
     atomic_write_json(ppath, params)
     jobs = [_Job(str(ex.root), str(out), depth, config_to_dict(cfg), tuple(c), vis, resume, T_fix)
@@ -313,12 +316,14 @@ def run_pseudolabel(
 def _recalibration(ex: Extract, cfg: PseudolabelConfig, targets: list) -> dict | None:
     """``fused``: the drive's road plane in the network's depth (every 2nd target frame) against the extrinsics'
     (:func:`skyeye_core.depth.ground_fit.estimate_ground`); ``applied`` when the tilt exceeds
-    ``fused.recalibrate_deg``. None when the check is off or no frame has enough road."""
+    ``fused.recalibrate_deg``. None when the check is off; ``applied`` False with a ``reason`` when no frame has
+    enough road to fit."""
     if cfg.fused.recalibrate_deg is None:
         return None
     est = estimate_extract_ground(ex, "pred", sorted({t for t, _ in targets}), every=2)
     if est is None:
-        return None
+        return {"applied": False, "threshold_deg": cfg.fused.recalibrate_deg,
+                "reason": "no target frame has 200 road points (every 2nd pixel) with network depth in 3-40 m"}
     out = est.to_dict()
     out["applied"] = bool(max(abs(est.pitch_deg), abs(est.roll_deg)) > cfg.fused.recalibrate_deg)
     out["threshold_deg"] = cfg.fused.recalibrate_deg

@@ -28,7 +28,7 @@ def run(args) -> int:
         raise InputError(f"--tolerance-deg {args.tolerance_deg}: expected > 0")
     est = estimate_extract_ground(args.extract, args.depth, every=args.every)
     if est is None:
-        raise InputError(f"{args.extract}: no frame has 200 road pixels with depth in 3-40 m; the check needs road in view")
+        raise InputError(f"{args.extract}: no frame has 200 road points (every 2nd pixel) with depth in 3-40 m; the check needs road in view")
     out = {"extract": str(args.extract), "depth": args.depth, **est.to_dict()}
     out["wrong"] = bool(max(abs(est.pitch_deg), abs(est.roll_deg)) > args.tolerance_deg)
     print(f"{args.extract}: road plane of depth_{args.depth}/ over {est.frames_used} frames vs T_base_cam: "

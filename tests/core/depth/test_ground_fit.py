@@ -77,6 +77,21 @@ def test_roll_and_height_errors_are_found():
     assert est.roll_deg == pytest.approx(1.0, abs=0.02) and est.pitch_deg == pytest.approx(0.0, abs=0.02)
     assert est.height_m == pytest.approx(1.40, abs=1e-3) and est.recorded_height_m == pytest.approx(1.55)
     assert np.allclose(est.T_corrected[:3, :3], T_true[:3, :3], atol=1e-4)
+    assert est.T_corrected[2, 3] == pytest.approx(1.40, abs=1e-3)  # 10 % off: beyond the network's scale, corrected
+
+
+def test_a_height_within_the_tolerance_is_kept_and_one_odd_frame_does_not_move_the_median():
+    T_rec = make_T_base_cam(2.0, 1.55, 1.2)
+    lab = _road_only()
+    good = geometric_depth(lab, K, make_T_base_cam(2.0, 1.58, 1.2))  # 2 % higher: within a network's scale error
+    odd = geometric_depth(lab, K, make_T_base_cam(12.0, 1.58, 1.2))  # one frame on a 10-degree ramp
+    est = estimate_ground([(good, lab, K)] * 4 + [(odd, lab, K)], T_rec)
+    assert est.frames_used == 5 and est.height_m == pytest.approx(1.58, abs=1e-3)
+    assert est.T_corrected[2, 3] == pytest.approx(1.55)  # the recorded height is kept
+    assert est.pitch_deg == pytest.approx(0.0, abs=1e-3)  # the median ignores the ramp (a mean: -2 degrees)
+    assert est.pitch_mad_deg == pytest.approx(0.0, abs=1e-3)
+    T_fit = estimate_ground([(good, lab, K)], T_rec, height_tolerance_rel=0.01).T_corrected
+    assert T_fit[2, 3] == pytest.approx(1.58, abs=1e-3)  # a tighter tolerance takes the fitted height
 
 
 def test_outliers_off_the_road_do_not_move_the_plane_and_too_few_points_give_none():

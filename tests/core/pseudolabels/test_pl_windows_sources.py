@@ -130,6 +130,11 @@ def test_fused_recalibrates_a_pitch_error_from_the_networks_road_and_says_how_to
     assert "--T-base-cam '" in format_summary({**fused, "path": "x"})
     off = PseudolabelConfig(geometric=NO_CURB.geometric, fused=FusedDepthConfig(recalibrate_deg=None))
     assert "extrinsics_check" not in pseudolabel(d, depth="fused", config=off, progress=False, out_dir=tmp_path / "off")
+    # a rerun with the same correction resumes; the same output without it is refused, naming the correction
+    again = pseudolabel(d, depth="fused", config=NO_CURB, progress=False, out_dir=tmp_path / "fused")
+    assert again["frames"]["resumed"] == fused["frames"]["written"] > 0
+    with pytest.raises(InputError, match="T_base_cam_corrected"):
+        pseudolabel(d, depth="fused", config=off, progress=False, out_dir=tmp_path / "fused")
 
 
 def test_check_extrinsics_cli_reports_the_pitch_error_and_exits_3_and_names_missing_depth(tmp_path, capsys):
