@@ -170,6 +170,9 @@ def _train(extracts, cfg: DepthConfig, out: Path, val, overwrite: bool, time_lim
             log(f"{out}: already trained ({state['step']} steps); nothing to do")
             return TrainResult(out, state["step"], state["curve"][-1]["loss"] if state["curve"] else math.nan,
                                state.get("elapsed_s", 0.0), state["curve"], already_complete=True)
+    # the network first: a bad backbone_weights file fails now, not after minutes of loading frames
+    torch.manual_seed(tc.seed)
+    net = build_depth_net(cfg)
     with progress_bar(desc="load frames", unit="img", enabled=progress, leave=False) as bar:
         edge_classes = (tuple(FV_CLASSES.index(c) for c in cfg.loss.edge_hinge_classes)
                         if cfg.loss.edge_hinge_weight > 0 else None)
@@ -183,8 +186,6 @@ def _train(extracts, cfg: DepthConfig, out: Path, val, overwrite: bool, time_lim
                                           workers=max(1, torch.get_num_threads()))
     val_items = _val_frames([Path(v) for v in val]) if val else None
     total = tc.steps or max(1, tc.epochs * math.ceil(len(data) / tc.batch_size))
-    torch.manual_seed(tc.seed)
-    net = build_depth_net(cfg)
     opt = torch.optim.Adam(net.parameters(), lr=tc.lr, weight_decay=tc.weight_decay)
     gen = torch.Generator().manual_seed(tc.seed)
     step, curve, elapsed0 = 0, [], 0.0

@@ -14,7 +14,8 @@ from skyeye_core.depth.dataset import DepthSamples, flip_batch
 from skyeye_core.depth.network import build_depth_net
 from skyeye_core.depth.train import train_depth
 from skyeye_core.geometry import make_K, make_T
-from skyeye_core.model.efficientnet_lite import imagenet_weights_path
+from skyeye_core.model.efficientnet_lite import PACKAGED_SHA256, imagenet_weights_path
+from skyeye_core.model.torch_file import read_torch_file
 from skyeye_core.sim.drive import make_T_base_cam
 
 CAR, ROAD = FV_CLASSES.index("car"), FV_CLASSES.index("road")
@@ -27,7 +28,7 @@ def test_lite_profile_builds_the_imagenet_lite0_encoder_and_its_checkpoint_loads
     cfg = depth_config_from_dict(d)
     torch.manual_seed(0)
     net = build_depth_net(cfg)
-    state = torch.load(imagenet_weights_path("efficientnet_lite0"), map_location="cpu", weights_only=True)
+    state = read_torch_file(imagenet_weights_path("efficientnet_lite0"), "w", "w", trusted_sha256=PACKAGED_SHA256["efficientnet_lite0"])
     stem = next(v for k, v in state.items() if k.startswith("_conv_stem"))
     assert torch.equal(net.encoder.backbone.state_dict()[next(iter(net.encoder.backbone.state_dict()))], stem)
     out = net(torch.rand(2, 3, WH[1], WH[0]))  # training mode: BatchNorm needs two values per channel

@@ -11,16 +11,18 @@ from skyeye_core.geometry import GridSpec
 from skyeye_core.model.bev_head import BevHead
 from skyeye_core.model.config import BACKBONES, EncoderConfig
 from skyeye_core.model.efficientnet_lite import (
+    PACKAGED_SHA256,
     build_efficientnet_lite0,
     imagenet_weights_path,
     load_efficientnet_lite_weights,
     map_efficientnet_pytorch_keys,
 )
 from skyeye_core.model.encoder import build_encoder
+from skyeye_core.model.torch_file import read_torch_file, sha256_of
 
 
 def _packaged_state() -> dict:
-    return torch.load(imagenet_weights_path("efficientnet_lite0"), map_location="cpu", weights_only=True)
+    return read_torch_file(imagenet_weights_path("efficientnet_lite0"), "w", "w", trusted_sha256=PACKAGED_SHA256["efficientnet_lite0"])
 
 
 def test_packaged_imagenet_weights_fill_every_weight():
@@ -35,6 +37,22 @@ def test_packaged_imagenet_weights_fill_every_weight():
     assert abs(sum(p.numel() for p in net.parameters()) / 1e6 - 2.96) < 0.01
     bn = net[5].dw[1]
     assert bn.momentum == pytest.approx(0.1) and bn.eps == pytest.approx(1e-3)
+
+
+def test_a_legacy_format_file_is_read_only_when_its_digest_is_pinned(tmp_path):
+    # torch's pre-1.6 format (the packaged ImageNet file is one): recent torch refuses it with weights_only=True
+    legacy = tmp_path / "legacy.pth"
+    torch.save({"w": torch.arange(3.0)}, legacy, _use_new_zipfile_serialization=False)
+    with pytest.raises(InputError, match=r"legacy.pth: torch's legacy .*re-save"):
+        read_torch_file(legacy, "backbone_weights", "a torch state dict")
+    with pytest.raises(InputError, match=r"legacy.pth: sha256 .*expected 00000000"):
+        read_torch_file(legacy, "backbone_weights", "a torch state dict", trusted_sha256="0" * 64)
+    state = read_torch_file(legacy, "backbone_weights", "a torch state dict", trusted_sha256=sha256_of(legacy))
+    assert torch.equal(state["w"], torch.arange(3.0))
+    modern = tmp_path / "modern.pth"
+    torch.save({"w": torch.ones(2)}, modern)  # zip format: the safe unpickler, no digest needed
+    assert torch.equal(read_torch_file(modern, "w", "w")["w"], torch.ones(2))
+    assert sha256_of(imagenet_weights_path("efficientnet_lite0")) == PACKAGED_SHA256["efficientnet_lite0"]
 
 
 def test_taps_have_the_documented_strides_and_channels():
