@@ -27,7 +27,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..classes import FV_CLASSES
-from ..geometry import R_to_rpy
+from ..geometry import R_to_rpy, unproject
 
 __all__ = ["road_points", "fit_plane", "extrinsics_plane", "tilt_deg", "corrected_T_base_cam", "GroundEstimate",
            "estimate_ground", "estimate_extract_ground"]
@@ -48,10 +48,7 @@ def road_points(depth_m: np.ndarray, fv_labels: np.ndarray, K: np.ndarray, min_m
     d = np.asarray(depth_m, np.float64)[::stride, ::stride]
     lab = np.asarray(fv_labels)[::stride, ::stride]
     v, u = np.nonzero((lab == _ROAD) & np.isfinite(d) & (d >= min_m) & (d <= max_m))
-    z = d[v, u]
-    Kinv = np.linalg.inv(np.asarray(K, np.float64))
-    rays = np.stack([u * stride, v * stride, np.ones_like(z)]).T @ Kinv.T  # (N, 3) with z = 1
-    return rays * z[:, None]
+    return unproject(K, np.stack([u, v], axis=1) * stride, d[v, u])
 
 
 def fit_plane(points: np.ndarray, min_points: int = 200, refits: int = 2, k_sigma: float = 3.0

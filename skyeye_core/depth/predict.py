@@ -8,7 +8,6 @@ needs ``overwrite``.
 
 from __future__ import annotations
 
-import hashlib
 import json
 from collections.abc import Callable
 from pathlib import Path
@@ -50,11 +49,9 @@ def resolve_checkpoint(checkpoint: str | Path | None, log: Callable[[str], objec
 
 def checkpoint_digest(path: str | Path) -> str:
     """SHA-256 (first 16 hex digits) of a checkpoint file."""
-    h = hashlib.sha256()
-    with open(path, "rb") as f:
-        for block in iter(lambda: f.read(1 << 20), b""):
-            h.update(block)
-    return h.hexdigest()[:16]
+    from ..model.torch_file import sha256_of
+
+    return sha256_of(path)[:16]
 
 
 def predict_depth(extract_dir: str | Path, checkpoint: str | Path | None = None, batch_size: int = 8,
