@@ -6,9 +6,10 @@ the trained network does on each kind (against depth GT, only for this report; r
 The training targets are rebuilt exactly as ``skyeye train-depth`` builds them from the checkpoint's profile
 (:meth:`skyeye_core.depth.dataset.DepthSamples.from_extracts` at the network size: stixel / carried geometric
 depth, bottom-edge and crown upper bounds). Each near pixel with GT falls in one group: ``target`` (geometric
-depth), ``bound`` (only an upper bound), ``photometric`` (neither: only the photometric term and smoothness). Per
-class and group: pixel share, the target's abs rel (how right the supervision is), the prediction's abs rel and
-median log ratio (> 0 = predicted too far), and for ``bound`` how often the bound itself is below GT.
+depth), ``bound`` (only an upper bound), ``band`` (car roofs: between their stixel depth and ``1 + roof_band_rel``
+times it), ``photometric`` (none of these: only the photometric term and smoothness). Per class and group: pixel
+share, the target's abs rel (how right the supervision is), the prediction's abs rel and median log ratio (> 0 =
+predicted too far), for ``bound`` how often the bound itself is below GT, for ``band`` how often GT lies in it.
 """
 
 from __future__ import annotations
@@ -58,7 +59,8 @@ def main(argv=None) -> int:
     prop = ((lc.ground_propagate_offsets, lc.ground_propagate_min_sources, lc.ground_propagate_agree_rel)
             if lc.ground_propagate_offsets else None)
     s = DepthSamples.from_extracts([a.extract], cfg.image_wh, lc.source_offsets, labels=True, geometric=lc.ground_classes,
-                                   edge_classes=edge, propagate=prop, canopy_height_m=lc.ground_canopy_height_m)
+                                   edge_classes=edge, propagate=prop, canopy_height_m=lc.ground_canopy_height_m,
+                                   roof_height_m=lc.ground_roof_height_m)
     ex = Extract(a.extract)
     W, H = cfg.image_wh
     acc: dict[str, dict[str, list]] = {c: {k: [] for k in ("gt", "pred", "geo", "edge")} for c in CLASSES}
@@ -84,13 +86,17 @@ def main(argv=None) -> int:
     for c in CLASSES:
         v = {k: np.concatenate(x) if x else np.zeros(0, np.float32) for k, x in acc[c].items()}
         n = v["gt"].size
-        groups = {"target": v["geo"] > 0, "bound": (v["geo"] <= 0) & (v["edge"] > 0)}
-        groups["photometric"] = ~(groups["target"] | groups["bound"])
+        groups = {"target": v["geo"] > 0, "bound": (v["geo"] <= 0) & (v["edge"] > 0),
+                  "band": (v["geo"] <= 0) & (v["edge"] < 0)}
+        groups["photometric"] = ~(groups["target"] | groups["bound"] | groups["band"])
         row = {"pixels": int(n), "pred_all": _rel(v["pred"], v["gt"])}
         for g, sel in groups.items():
             r = {"share": round(float(sel.mean()), 4) if n else 0.0, "pred": _rel(v["pred"][sel], v["gt"][sel])}
             if g == "target":
                 r["target"] = _rel(v["geo"][sel], v["gt"][sel])
+            if g == "band":
+                lo = -v["edge"][sel]
+                r["band_holds_gt"] = round(float(np.mean((lo <= v["gt"][sel]) & (v["gt"][sel] <= lo * (1 + lc.roof_band_rel)))), 4) if sel.any() else None
             if g == "bound":
                 r["bound_below_gt"] = round(float(np.mean(v["edge"][sel] * (1 + lc.edge_hinge_margin) < v["gt"][sel])), 4) if sel.any() else None
                 r["pred_above_bound"] = round(float(np.mean(v["pred"][sel] > v["edge"][sel] * (1 + lc.edge_hinge_margin))), 4) if sel.any() else None

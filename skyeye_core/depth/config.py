@@ -100,6 +100,10 @@ class LossConfig:
             plane puts them too far: :class:`skyeye_core.depth.geometric.GeometricDepthConfig`), in the target and
             in the frames carried into it; with ``edge_hinge_weight > 0`` that depth becomes their upper bound in
             the hinge instead (a crown is nearer than the plane through its trunk); null = the whole run keeps it.
+        ground_roof_height_m: the same for car pixels higher than this above their contact (bonnet, roof, glasshouse:
+            farther than the face the stixel places); with ``edge_hinge_weight > 0`` they are held in a band instead:
+            at least that depth and at most ``1 + roof_band_rel`` times it (a car is a few metres long); null = off.
+        roof_band_rel: the band's relative width (0.3: a roof 3 m behind the face at 10 m).
     """
 
     source_offsets: tuple[int, ...] = (-1, 1)
@@ -124,10 +128,16 @@ class LossConfig:
     ground_propagate_min_sources: int = 2
     ground_propagate_agree_rel: float = 0.1
     ground_canopy_height_m: float | None = None
+    ground_roof_height_m: float | None = None
+    roof_band_rel: float = 0.3
 
     def __post_init__(self) -> None:
-        if self.ground_canopy_height_m is not None and not self.ground_canopy_height_m > 0:
-            raise ValueError(f"loss.ground_canopy_height_m must be > 0 m or null, got {self.ground_canopy_height_m}")
+        for key in ("ground_canopy_height_m", "ground_roof_height_m"):
+            v = getattr(self, key)
+            if v is not None and not v > 0:
+                raise ValueError(f"loss.{key} must be > 0 m or null, got {v}")
+        if not self.roof_band_rel > 0:
+            raise ValueError(f"loss.roof_band_rel must be > 0, got {self.roof_band_rel}")
         if self.ground_propagate_offsets:
             offs = self.ground_propagate_offsets
             if any(o >= 0 for o in offs) or len(set(offs)) != len(offs):

@@ -24,6 +24,8 @@ from ..data.extract import Extract
 from ..errors import InputError
 from ..geometry import relative_T_cami_cam0, resize_intrinsics
 
+_CAR = FV_CLASSES.index("car")
+
 __all__ = ["DepthSamples", "flip_batch", "colour_jitter", "load_resized_rgb", "static_mask", "DYNAMIC_FV"]
 
 
@@ -49,9 +51,10 @@ class DepthSamples:
         names: per sample ``"<extract>:<frame>"``.
         labels: (M, H, W) uint8 FV labels of the targets (nearest-resized; 255 = none), or None.
         geo: (M, 1, H, W) float16 geometric depth of the targets in metres (0 = none), or None.
-        edge: (M, 1, H, W) float16 upper bound of the targets in metres: the bottom edge, and tree crowns with
-            ``canopy_height_m`` (0 = none; the hinge of
-            ``loss.edge_hinge_weight``, :func:`skyeye_core.depth.geometric.bottom_edge_bound`), or None.
+        edge: (M, 1, H, W) float16 bounds of the targets in metres (the hinge of ``loss.edge_hinge_weight``): > 0 an
+            upper bound (the bottom edge, :func:`skyeye_core.depth.geometric.bottom_edge_bound`, and tree crowns with
+            ``canopy_height_m``), < 0 minus the lower end of a band (car roofs with ``roof_height_m``: at least their
+            stixel depth, at most ``1 + loss.roof_band_rel`` times it), 0 = none; or None.
     """
 
     images: torch.Tensor
@@ -73,7 +76,8 @@ class DepthSamples:
                       labels: bool = False, geometric: str | None = None,
                       edge_classes: tuple[int, ...] | None = None,
                       propagate: tuple[tuple[int, ...], int, float] | None = None,
-                      canopy_height_m: float | None = None, workers: int = 1) -> DepthSamples:
+                      canopy_height_m: float | None = None, roof_height_m: float | None = None,
+                      workers: int = 1) -> DepthSamples:
         """Collect every frame whose source frames exist in the same scene.
 
         Args:
@@ -89,6 +93,9 @@ class DepthSamples:
                 (:class:`~skyeye_core.depth.geometric.GeometricDepthConfig`); None = none. With ``edge_classes``
                 the crown pixels it removes (and nothing carried refills) keep their stixel depth as an upper bound
                 in ``edge`` (a crown is nearer than the vertical plane through its trunk's contact).
+            roof_height_m: the geometric depth's car height cap (the same config); with ``edge_classes`` the car
+                pixels it removes (and nothing carried refills) keep their stixel depth as the lower end of a band
+                in ``edge``, stored negated.
             workers: processes reading the extracts (one scene run of one extract per task, the longest first);
                 the samples are the same, in the same order, for any number. With more than one, ``progress``
                 advances by whole scenes.
@@ -97,7 +104,8 @@ class DepthSamples:
         """
         paths = [Path(p) for p in paths]
         opts = dict(image_wh=tuple(image_wh), offsets=tuple(offsets), labels=labels, geometric=geometric,
-                    edge_classes=edge_classes, propagate=propagate, canopy_height_m=canopy_height_m)
+                    edge_classes=edge_classes, propagate=propagate, canopy_height_m=canopy_height_m,
+                    roof_height_m=roof_height_m)
         if workers > 1:
             parts = _collect_parallel(paths, opts, workers, progress)
         else:
@@ -191,6 +199,7 @@ def colour_jitter(images: torch.Tensor, amount: float, gen: torch.Generator) -> 
 def _collect_extract(path: Path, image_wh: tuple[int, int], offsets: tuple[int, ...], labels: bool,
                      geometric: str | None, edge_classes: tuple[int, ...] | None,
                      propagate: tuple[tuple[int, ...], int, float] | None, canopy_height_m: float | None = None,
+                     roof_height_m: float | None = None,
                      progress: Any = None, span: tuple[int, int] | None = None) -> dict[str, Any]:
     """The samples of one extract as numpy arrays (``tgt`` / ``srcs`` index its own ``imgs``); see
     :meth:`DepthSamples.from_extracts` for the arguments. Keys: ``imgs (N, 3, H, W) uint8``, ``tgt (M,) int64``,
@@ -200,7 +209,7 @@ def _collect_extract(path: Path, image_wh: tuple[int, int], offsets: tuple[int, 
     from .geometric import FLAT_FV, GeometricDepthConfig, bottom_edge_bound, geometric_depth
     from .propagate import carried_into
 
-    geo_cfg = GeometricDepthConfig(canopy_height_m=canopy_height_m)
+    geo_cfg = GeometricDepthConfig(canopy_height_m=canopy_height_m, roof_height_m=roof_height_m)
     W, H = image_wh
     imgs: list[np.ndarray] = []
     tgt, srcs, Ks, Ts, names, labs, geos, edges = [], [], [], [], [], [], [], []
@@ -243,15 +252,20 @@ def _collect_extract(path: Path, image_wh: tuple[int, int], offsets: tuple[int, 
             if labels:
                 labs.append(small)
             crown = None  # crown pixels above the canopy height: their run's contact depth, an upper bound
+            roof = None  # car pixels above the roof height: their run's contact depth, the lower end of a band
             if geometric is not None:
                 g = geo_label(f.index, lab)[0]
                 if geometric == "flat":
                     g = np.where(flat_lut[lab], g, 0.0)
                 elif propagate is not None:
                     g = np.where(g > 0, g, carried_into(ex, f.index, geo_label, *propagate))
-                if geometric == "geometric" and canopy_height_m is not None and edge_classes is not None:
+                capped = (canopy_height_m, roof_height_m)
+                if geometric == "geometric" and edge_classes is not None and any(c is not None for c in capped):
                     full = geometric_depth(lab, ex.K_of(f.index), ex.T_base_cam)
-                    crown = np.where((lab == FV_VEGETATION) & (g == 0), full, np.float32(0.0))
+                    if canopy_height_m is not None:
+                        crown = np.where((lab == FV_VEGETATION) & (g == 0), full, np.float32(0.0))
+                    if roof_height_m is not None:
+                        roof = np.where((lab == _CAR) & (g == 0), full, np.float32(0.0))
                 for j in [j for j in geo_of if j < f.index + reach]:  # no later target needs them
                     del geo_of[j]
                 geos.append(cv2.resize(g, tuple(image_wh), interpolation=cv2.INTER_NEAREST).astype(np.float16))
@@ -260,6 +274,8 @@ def _collect_extract(path: Path, image_wh: tuple[int, int], offsets: tuple[int, 
                 e = bottom_edge_bound(small, K_small, ex.T_base_cam, edge_classes)
                 if crown is not None:
                     e = np.where(e > 0, e, cv2.resize(crown, tuple(image_wh), interpolation=cv2.INTER_NEAREST))
+                if roof is not None:
+                    e = np.where(e > 0, e, -cv2.resize(roof, tuple(image_wh), interpolation=cv2.INTER_NEAREST))
                 edges.append(e.astype(np.float16))
         tgt.append(get(f.index))
         srcs.append([get(j) for j in idx])

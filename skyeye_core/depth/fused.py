@@ -6,6 +6,11 @@ Rule, per pixel (``geo`` = :func:`~skyeye_core.depth.geometric.geometric_depth`,
    height; a network within 15 % of it still moves a road point 4 m at 30 m);
 1. both known and ``|net - geo| <= agree_rel * geo``: **net** (the network agrees with the ground plane);
 2. ``geo`` known otherwise (the network disagrees, or has no depth there): **geo**;
+2b. ``shape_classes`` (vertical classes standing on the ground, so ``geo`` is their stixel depth): **geo times the
+   network's depth ratio to the run's lowest pixel**, clipped to ``[1, shape_max_ratio]``: the stixel puts every
+   pixel of a column at its ground contact (a car's roof and bonnet land on its visible face); the network, whose
+   error is mostly one scale per object, says how much farther each pixel is than the contact, and the geometry keeps
+   the scale. Nothing of a run standing on the ground is nearer than its contact, hence the lower clip;
 3. ``geo`` unknown, a vertical class (a facade above a car, a run on the image's bottom edge): **net** when
    ``fill_vertical`` (the only depth there is; ``fill_classes`` narrows it to some classes), else none; flat
    classes and sky/unknown: none.
@@ -29,7 +34,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..classes import FV_CLASSES
-from .geometric import FLAT_FV, VERTICAL_FV
+from .geometric import FLAT_FV, VERTICAL_FV, run_bottom_rows
 
 __all__ = ["FusedDepthConfig", "fuse_depth", "fuse_depth_checked", "ground_disagreement", "geometry_rejected"]
 
@@ -43,6 +48,9 @@ class FusedDepthConfig:
         fill_vertical: vertical-class pixels without a ground contact take the network's depth.
         fill_classes: with ``fill_vertical``, only these vertical classes (FV names) are filled; None = all of them.
         flat_geometry: flat-class pixels always take the geometry (rule 0).
+        shape_classes: vertical FV classes whose stixel depth is shaped by the network's depth ratio to the run's
+            contact pixel (rule 2b); None = none.
+        shape_max_ratio: the largest factor rule 2b may put on a stixel depth (>= 1).
         geometry_check_log: median ``|log(net / geo)|`` on the road above which a frame's geometry is rejected
             (the network's depth everywhere); None = no check.
         geometry_check_min_px: road pixels with both depths needed for the check (fewer: no check).
@@ -56,6 +64,8 @@ class FusedDepthConfig:
     fill_vertical: bool = False
     fill_classes: tuple[str, ...] | None = None
     flat_geometry: bool = True
+    shape_classes: tuple[str, ...] | None = None
+    shape_max_ratio: float = 1.5
     geometry_check_log: float | None = 0.07
     geometry_check_min_px: int = 500
     recalibrate_deg: float | None = 0.5
@@ -65,11 +75,13 @@ class FusedDepthConfig:
             raise ValueError(f"agree_rel must be >= 0, got {self.agree_rel}")
         if self.geometry_check_log is not None and not self.geometry_check_log > 0:
             raise ValueError(f"geometry_check_log must be > 0 or None, got {self.geometry_check_log}")
-        if self.fill_classes is not None:
-            names = [FV_CLASSES[i] for i in VERTICAL_FV]
-            bad = [c for c in self.fill_classes if c not in names]
+        names = [FV_CLASSES[i] for i in VERTICAL_FV]
+        for key in ("fill_classes", "shape_classes"):
+            bad = [c for c in (getattr(self, key) or ()) if c not in names]
             if bad:
-                raise ValueError(f"fill_classes: {bad[0]!r} is not a vertical FV class; expected some of {names}")
+                raise ValueError(f"{key}: {bad[0]!r} is not a vertical FV class; expected some of {names}")
+        if not (math.isfinite(self.shape_max_ratio) and self.shape_max_ratio >= 1.0):
+            raise ValueError(f"shape_max_ratio must be >= 1, got {self.shape_max_ratio}")
         if self.recalibrate_deg is not None and not (math.isfinite(self.recalibrate_deg) and self.recalibrate_deg > 0):
             raise ValueError(f"recalibrate_deg must be > 0 degrees or None, got {self.recalibrate_deg}")
         if self.geometry_check_min_px < 1:
@@ -125,9 +137,25 @@ def fuse_depth_checked(geo_m: np.ndarray, net_m: np.ndarray, fv_labels: np.ndarr
         lut_f[list(FLAT_FV)] = True
         agree &= ~lut_f[lab]
     out = np.where(agree, net, np.where(has_geo, geo, 0.0)).astype(np.float32)
+    if cfg.shape_classes:
+        _shape_stixels(out, geo, net, lab, cfg)
     if cfg.fill_vertical:
         lut = np.zeros(256, bool)
         lut[list(VERTICAL_FV) if cfg.fill_classes is None else [FV_CLASSES.index(c) for c in cfg.fill_classes]] = True
         fill = ~has_geo & lut[lab] & (net > 0)
         out[fill] = net[fill]
     return out, False
+
+
+def _shape_stixels(out: np.ndarray, geo: np.ndarray, net: np.ndarray, lab: np.ndarray, cfg: FusedDepthConfig) -> None:
+    """Rule 2b in place on ``out`` (H, W): ``geo * clip(net / net[run bottom], 1, shape_max_ratio)`` on the pixels of
+    ``cfg.shape_classes`` with geometric depth and network depth at the pixel and at its run's lowest pixel."""
+    lut = np.zeros(256, bool)
+    lut[[FV_CLASSES.index(c) for c in cfg.shape_classes]] = True
+    h, w = lab.shape
+    bottom = run_bottom_rows(lab).ravel() * w + np.tile(np.arange(w), h)  # flat index of each run's lowest pixel
+    net_b = net.ravel().take(bottom).reshape(h, w)
+    m = lut[lab] & (geo > 0) & (net > 0) & (net_b > 0)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ratio = np.clip(net[m] / net_b[m], 1.0, cfg.shape_max_ratio)
+    out[m] = geo[m] * ratio.astype(np.float32)

@@ -14,7 +14,8 @@
   vertical run (a facade above a car), on the image's bottom edge, or on nothing, gets no depth. With
   ``canopy_height_m`` set, vegetation pixels whose point on that plane lies higher than it above the contact get
   none either: a tree crown overhangs its trunk (it is nearer than the trunk's plane by up to its radius), and a
-  crown above a farther tree row would get that row's contact.
+  crown above a farther tree row would get that row's contact. With ``roof_height_m`` set, so do car pixels higher
+  than it (the bonnet, roof and glasshouse lie behind the car's vertical face).
 * **sky, unknown (255)** and every pixel whose ray does not meet the ground in front of the camera: none (0).
 
 The horizon may lie above the image (the camera looks down: every pixel sees the ground); if it lies below the
@@ -33,7 +34,7 @@ import numpy as np
 from ..classes import FV_CLASSES, FV_VEGETATION, IGNORE_ID
 from ..errors import InputError
 
-__all__ = ["GeometricDepthConfig", "geometric_depth", "bottom_edge_bound", "ground_rays", "check_extrinsics", "FLAT_FV", "VERTICAL_FV",
+__all__ = ["GeometricDepthConfig", "geometric_depth", "run_bottom_rows", "bottom_edge_bound", "ground_rays", "check_extrinsics", "FLAT_FV", "VERTICAL_FV",
            "RAISED_FV"]
 
 FLAT_FV: tuple[int, ...] = tuple(FV_CLASSES.index(n) for n in ("road", "sidewalk", "terrain"))
@@ -55,12 +56,17 @@ class GeometricDepthConfig:
         max_depth_m: contacts (and flat pixels) farther than this get no depth (z-depth, metres).
         canopy_height_m: vegetation stixel pixels higher than this above their contact get no depth (tree crowns
             overhang; hedges, bushes and trunks stay); None = every pixel of the run keeps the contact's depth.
+        roof_height_m: car stixel pixels higher than this above their contact get no depth: a car's faces are
+            vertical only up to its belt line (bonnet, roof and the glasshouse lie behind the face the stixel
+            places; on the tuning town 20 the stixel is within 1 % of depth GT up to 0.9 m and 7-8 % too near above);
+            None = every pixel of the run keeps the contact's depth.
     """
 
     raised_height_m: float = 0.15
     contact_gap_px: int = 2
     max_depth_m: float = 80.0
     canopy_height_m: float | None = None
+    roof_height_m: float | None = None
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.raised_height_m) and 0.0 <= self.raised_height_m < 1.0):
@@ -69,8 +75,10 @@ class GeometricDepthConfig:
             raise ValueError(f"contact_gap_px must be >= 0, got {self.contact_gap_px}")
         if not (math.isfinite(self.max_depth_m) and self.max_depth_m > 0):
             raise ValueError(f"max_depth_m must be > 0, got {self.max_depth_m}")
-        if self.canopy_height_m is not None and not (math.isfinite(self.canopy_height_m) and self.canopy_height_m > 0):
-            raise ValueError(f"canopy_height_m must be > 0 m or None, got {self.canopy_height_m}")
+        for key in ("canopy_height_m", "roof_height_m"):
+            v = getattr(self, key)
+            if v is not None and not (math.isfinite(v) and v > 0):
+                raise ValueError(f"{key} must be > 0 m or None, got {v}")
 
 
 def check_extrinsics(T_base_cam: np.ndarray | None, what: str = "T_base_cam") -> np.ndarray:
@@ -162,6 +170,7 @@ def _tables(K_bytes: bytes, T_bytes: bytes, h: int, w: int, raised_m: float, max
     return out
 
 
+_CAR = FV_CLASSES.index("car")
 _LUT_FLAT = np.zeros(256, bool)
 _LUT_FLAT[list(FLAT_FV)] = True
 _LUT_VERT = np.zeros(256, bool)
@@ -173,6 +182,17 @@ _LUT_RAISED[list(RAISED_FV)] = 1
 def _rev_cummin(a: np.ndarray) -> np.ndarray:
     """``out[r] = min(a[r:])`` along axis 0."""
     return np.minimum.accumulate(a[::-1], axis=0)[::-1]
+
+
+def run_bottom_rows(fv_labels: np.ndarray) -> np.ndarray:
+    """(H, W) int32: for every pixel, the row of the lowest pixel of its run (the contiguous pixels of its class in
+    its column; a class change or the image's bottom ends a run)."""
+    lab = np.asarray(fv_labels)
+    h, w = lab.shape
+    last = np.ones((h, w), bool)
+    np.not_equal(lab[1:], lab[:-1], out=last[:-1])
+    rows = np.arange(h, dtype=np.int32)[:, None]
+    return _rev_cummin(np.where(last, rows, h).astype(np.int32))
 
 
 def geometric_depth(fv_labels: np.ndarray, K: np.ndarray, T_base_cam: np.ndarray,
@@ -208,10 +228,7 @@ def geometric_depth(fv_labels: np.ndarray, K: np.ndarray, T_base_cam: np.ndarray
     out = np.where(flat, d_flat, np.float32(0.0))
     if not vert.any():
         return out
-    # end of each pixel's run of one class (first row below it; a class change or the image bottom ends a run)
-    last = np.ones((h, w), bool)
-    np.not_equal(lab8[1:], lab8[:-1], out=last[:-1])
-    run_end = _rev_cummin(np.where(last, rows, h).astype(np.int32)) + 1
+    run_end = run_bottom_rows(lab8) + 1  # first row below each pixel's run of one class
     # first labelled row at or below each row (unlabelled gaps are skipped); row h = beyond the image
     nxt = np.full((h + 1, w), h, np.int32)
     nxt[:h] = _rev_cummin(np.where(lab8 != IGNORE_ID, rows, h).astype(np.int32))
@@ -224,9 +241,12 @@ def geometric_depth(fv_labels: np.ndarray, K: np.ndarray, T_base_cam: np.ndarray
     edge_d = np.where(which == 1, tb.edge[1].ravel().take(idx), tb.edge[0].ravel().take(idx))
     t = edge_d * tb.inv_nr
     ok &= t > 0
-    if cfg.canopy_height_m is not None:  # height of the pixel's point above the plane its run stands on
+    if cfg.canopy_height_m is not None or cfg.roof_height_m is not None:
+        # height of the pixel's point above the plane its run stands on
         above = tb.cam_h + t * tb.up - np.where(which == 1, np.float32(cfg.raised_height_m), np.float32(0.0))
-        ok &= ~((lab8 == FV_VEGETATION) & (above > cfg.canopy_height_m))
+        for cls, cap in ((FV_VEGETATION, cfg.canopy_height_m), (_CAR, cfg.roof_height_m)):
+            if cap is not None:
+                ok &= ~((lab8 == cls) & (above > cap))
     out[ok] = t[ok]
     out[out > cfg.max_depth_m] = 0.0
     return out

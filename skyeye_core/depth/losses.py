@@ -9,6 +9,8 @@ the source camera (``T_cami_cam0`` with cam0 = target, DESIGN.md section 4). Sam
 
 from __future__ import annotations
 
+import math
+
 from collections.abc import Callable
 
 import torch
@@ -252,21 +254,32 @@ def ground_plane_loss(depth_m: torch.Tensor, geo_m: torch.Tensor) -> torch.Tenso
     return (torch.log(depth_m[has].clamp_min(1e-3)) - torch.log(geo_m[has])).abs().mean()
 
 
-def edge_hinge_loss(depth_m: torch.Tensor, bound_m: torch.Tensor, margin: float = 0.0) -> torch.Tensor:
-    """Mean ``relu(log depth - log(bound (1 + margin)))`` over the pixels with a bound (``bound_m > 0``); 0 when none.
+def edge_hinge_loss(depth_m: torch.Tensor, bound_m: torch.Tensor, margin: float = 0.0,
+                    band_rel: float = 0.3) -> torch.Tensor:
+    """Mean hinge over the pixels with a bound (``bound_m != 0``); 0 when there is none.
 
-    Zero (and no gradient) for a depth nearer than the bound, ``log`` of the excess beyond it (gradient
-    ``1 / depth`` per pixel, positive: descent pulls the depth nearer).
+    ``bound_m > 0`` is an upper bound: ``relu(log depth - log(bound (1 + margin)))``, zero (and no gradient) for a
+    depth nearer than the bound, the ``log`` of the excess beyond it (descent pulls the depth nearer). ``bound_m < 0``
+    is a band from ``b = -bound_m`` to ``b (1 + band_rel)``: ``relu(log b - log depth) + relu(log depth -
+    log(b (1 + band_rel)))`` (a car roof: behind the face its stixel places, by less than a car's length).
 
     Args:
-        depth_m: (B, 1, h, w) predicted metres; bound_m: (B, 1, h, w) bottom-edge bound
-            (:func:`skyeye_core.depth.geometric.bottom_edge_bound`), 0 = none.
+        depth_m: (B, 1, h, w) predicted metres; bound_m: (B, 1, h, w) bounds in metres
+            (:func:`skyeye_core.depth.geometric.bottom_edge_bound`, crowns, roofs), 0 = none.
     """
-    has = bound_m > 0
-    if not bool(has.any()):
+    up, band = bound_m > 0, bound_m < 0
+    n = int(up.sum()) + int(band.sum())
+    if not n:
         return depth_m.new_zeros(())
-    lim = torch.log(bound_m[has] * (1.0 + margin))
-    return F.relu(torch.log(depth_m[has].clamp_min(1e-3)) - lim).mean()
+    total = depth_m.new_zeros(())
+    if bool(up.any()):
+        lim = torch.log(bound_m[up] * (1.0 + margin))
+        total = total + F.relu(torch.log(depth_m[up].clamp_min(1e-3)) - lim).sum()
+    if bool(band.any()):
+        lo = torch.log(-bound_m[band])
+        ld = torch.log(depth_m[band].clamp_min(1e-3))
+        total = total + (F.relu(lo - ld) + F.relu(ld - lo - math.log1p(band_rel))).sum()
+    return total / n
 
 
 def depth_loss(sig: dict[int, torch.Tensor], to_depth: Callable[[torch.Tensor], torch.Tensor], target: torch.Tensor, sources: torch.Tensor, K: torch.Tensor,
@@ -344,7 +357,8 @@ def depth_loss(sig: dict[int, torch.Tensor], to_depth: Callable[[torch.Tensor], 
             total = total + cfg.ground_weight * g
             ground_sum += float(g.detach())
         if edge_bound is not None and cfg.edge_hinge_weight > 0:
-            eh = edge_hinge_loss(to_depth(s), _resize_depth(edge_bound, tuple(s.shape[-2:])), cfg.edge_hinge_margin)
+            eh = edge_hinge_loss(to_depth(s), _resize_depth(edge_bound, tuple(s.shape[-2:])), cfg.edge_hinge_margin,
+                                 cfg.roof_band_rel)
             total = total + cfg.edge_hinge_weight * eh
             hinge_sum += float(eh.detach())
         photo_sum += float(photo.detach())

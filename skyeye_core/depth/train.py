@@ -183,6 +183,7 @@ def _train(extracts, cfg: DepthConfig, out: Path, val, overwrite: bool, time_lim
                                           geometric=cfg.loss.ground_classes if cfg.loss.ground_weight > 0 else None,
                                           edge_classes=edge_classes, propagate=propagate,
                                           canopy_height_m=cfg.loss.ground_canopy_height_m,
+                                          roof_height_m=cfg.loss.ground_roof_height_m,
                                           workers=max(1, torch.get_num_threads()))
     val_items = _val_frames([Path(v) for v in val]) if val else None
     total = tc.steps or max(1, tc.epochs * math.ceil(len(data) / tc.batch_size))

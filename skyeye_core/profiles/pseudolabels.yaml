@@ -17,6 +17,9 @@ fused:
   agree_rel: 0.15         # network depth within 15 % of the geometry counts as agreeing (then it is used)
   fill_vertical: false    # true: vertical pixels without a ground contact take the network depth (val: worse)
   flat_geometry: true     # road, sidewalk, terrain always take the plane (val: road 88 -> 91)
+  shape_classes: null     # [car, truck]: stixel depth x the network's ratio to the run's contact (GT-shaped: car
+                          # 58.4 -> 62.5 on town 20; the shipped network's shape: 41.3, so off)
+  shape_max_ratio: 1.5    # the largest factor that rule puts on a stixel depth
   geometry_check_log: 0.07  # a frame whose road (network) disagrees with the extrinsics' plane by more: network depth
   recalibrate_deg: 0.5    # the drive's road (network) tilted more than this from the extrinsics' plane: the geometry
                           # uses the corrected extrinsics (report extrinsics_check; null = never)

@@ -50,3 +50,18 @@ def test_crown_pixels_above_2m_lose_the_stixel_target_and_keep_it_as_an_upper_bo
         assert not plain.edge.any()  # without the cap nothing is bounded (no run touches the bottom edge)
     else:
         assert capped.edge is None
+
+
+def test_car_pixels_above_the_roof_height_lose_the_stixel_target_and_keep_it_as_a_band(tmp_path):
+    from skyeye_core.depth.dataset import DepthSamples
+
+    ex = _tree_extract(tmp_path / "ex")
+    kw = dict(image_wh=(W, H), offsets=(-1, 1), geometric="geometric", edge_classes=(CAR,))
+    s = DepthSamples.from_extracts([ex], **kw, roof_height_m=0.8)
+    contact = CAM_H / ((49.5 - 40.0) / 100.0)  # 15.79 m
+    # at z = 15.79 m a pixel centre is 1.5 - (v - 40) / 100 * 15.79 m high: 0.8 m at v = 44.4, so rows 45-49 stay
+    g, e = s.geo[0, 0].float().numpy(), s.edge[0, 0].float().numpy()
+    assert np.allclose(g[45:50, 60:70], contact, rtol=1e-3) and (g[10:45, 60:70] == 0).all()
+    assert np.allclose(e[10:45, 60:70], -contact, rtol=1e-3)  # negative: the lower end of a band
+    assert (e[45:, 60:70] == 0).all()
+    assert np.allclose(g[10:50, 20:30], contact, rtol=1e-3) and (e[:, 20:30] == 0).all()  # vegetation: no roof cap

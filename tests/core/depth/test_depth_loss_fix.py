@@ -149,6 +149,19 @@ def test_edge_hinge_zero_when_nearer_positive_with_positive_gradient_beyond():
     assert float(edge_hinge_loss(d2, torch.zeros_like(bound))) == 0.0
 
 
+def test_edge_hinge_band_of_a_negative_bound_holds_depth_between_b_and_b_times_one_plus_band():
+    bound = torch.tensor([[[[-10.0, -10.0, -10.0, 8.0]]]])
+    d = torch.tensor([[[[10.5, 5.0, 26.0, 16.0]]]], requires_grad=True)
+    loss = edge_hinge_loss(d, bound, band_rel=0.3)
+    loss.backward()
+    # pixel 0 inside [10, 13]: 0; pixel 1 nearer: log 2; pixel 2 beyond 13: log 2; pixel 3 an upper bound: log 2
+    assert float(loss.detach()) == pytest.approx(3 * np.log(2) / 4, rel=1e-5)
+    assert d.grad[0, 0, 0, 0] == 0
+    assert d.grad[0, 0, 0, 1] == pytest.approx(-1 / (4 * 5.0)) and d.grad[0, 0, 0, 1] < 0  # descent: farther
+    assert d.grad[0, 0, 0, 2] == pytest.approx(1 / (4 * 26.0))  # descent: nearer
+    assert float(edge_hinge_loss(torch.tensor([[[[12.9]]]]), torch.tensor([[[[-10.0]]]]), band_rel=0.3)) == 0.0
+
+
 def test_depth_loss_adds_the_hinge_at_every_scale():
     target, sources, K, T, _ = _scene()
     cfg = _cfg(semantic_mask=False, edge_hinge_weight=1.0)

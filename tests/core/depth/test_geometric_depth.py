@@ -148,6 +148,31 @@ def test_fused_fill_classes_fill_only_the_named_vertical_classes():
         FusedDepthConfig(fill_classes=("road",))
 
 
+def test_fused_shape_rule_scales_the_stixel_by_the_networks_ratio_to_the_contact_pixel():
+    T = make_T_base_cam(0.0, CAM_H, 1.2)
+    lab = _scene(30)
+    lab[20:40, 60:90] = CAR  # stands on the road at row 40: stixel depth of that contact on every pixel
+    lab[10:20, 60:90] = BUILDING  # on the car: no geometry, untouched
+    geo = geometric_depth(lab, K, T)
+    contact = geo[39, 70]
+    assert contact > 0 and np.allclose(geo[20:40, 60:90], contact)
+    net = np.full(geo.shape, 9.0, np.float32)  # the network's own scale is wrong (contact row 9 m)...
+    net[20:25, 60:90] = 9.0 * 1.2  # ...but its roof is 20 % farther than the contact
+    net[25:30, 60:90] = 9.0 * 3.0  # an outlier: clipped to shape_max_ratio
+    net[30:35, 60:90] = 9.0 * 0.8  # nearer than the contact: clipped to the contact (nothing stands in front of it)
+    cfg = FusedDepthConfig(agree_rel=0.0, shape_classes=("car",), shape_max_ratio=1.5, geometry_check_log=None)
+    f = fuse_depth(geo, net, lab, cfg)
+    assert np.allclose(f[20:25, 60:90], contact * 1.2, rtol=1e-5)
+    assert np.allclose(f[25:30, 60:90], contact * 1.5, rtol=1e-5)
+    assert np.allclose(f[30:40, 60:90], contact, rtol=1e-5)  # the clipped-near band and the contact rows themselves
+    assert (f[10:20, 60:90] == 0).all() and np.array_equal(f[lab == ROAD], geo[lab == ROAD])
+    assert np.array_equal(fuse_depth(geo, net, lab, FusedDepthConfig(agree_rel=0.0, geometry_check_log=None)), geo)
+    with pytest.raises(ValueError, match="shape_classes.*'sky'"):
+        FusedDepthConfig(shape_classes=("sky",))
+    with pytest.raises(ValueError, match="shape_max_ratio"):
+        FusedDepthConfig(shape_max_ratio=0.9)
+
+
 def test_a_tree_crown_above_the_canopy_height_gets_no_stixel_depth_its_trunk_and_a_car_keep_theirs():
     VEG = FV_CLASSES.index("vegetation")
     T = make_T_base_cam(0.0, CAM_H, 1.2)
@@ -164,6 +189,21 @@ def test_a_tree_crown_above_the_canopy_height_gets_no_stixel_depth_its_trunk_and
     assert np.allclose(capped[0:40, 60:70], contact, rtol=1e-5)  # only vegetation overhangs
     with pytest.raises(ValueError, match="canopy_height_m"):
         GeometricDepthConfig(canopy_height_m=0.0)
+
+
+def test_car_pixels_above_the_roof_height_get_no_stixel_depth_a_building_keeps_its_run():
+    T = make_T_base_cam(0.0, CAM_H, 1.2)
+    lab = _scene(30)
+    lab[20:40, 60:90] = CAR  # standing on the road at row 40: contact at 1.55 / 0.155 = 10 m
+    lab[0:40, 20:30] = BUILDING
+    contact = CAM_H / ((39.5 - 24.0) / 100.0)
+    capped = geometric_depth(lab, K, T, GeometricDepthConfig(roof_height_m=0.8))
+    # on the plane z = 10 m a pixel centre is 1.55 - (v - 24) / 100 * 10 m high: 0.8 m at v = 31.5, so rows 32-39
+    # (<= 0.75 m) keep the contact's depth and rows 20-31 (>= 0.85 m) lose it
+    assert np.allclose(capped[32:40, 60:90], contact, rtol=1e-5) and (capped[20:32, 60:90] == 0).all()
+    assert np.allclose(capped[0:40, 20:30], contact, rtol=1e-5)
+    with pytest.raises(ValueError, match="roof_height_m"):
+        GeometricDepthConfig(roof_height_m=-1.0)
 
 
 def test_fused_rejects_a_frame_whose_road_disagrees_with_the_ground_plane_and_keeps_one_that_agrees():

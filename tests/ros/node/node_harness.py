@@ -10,6 +10,7 @@ is global, so diagnostics are filtered by the node's fully qualified name. Every
 from __future__ import annotations
 
 import queue
+import sys
 import threading
 import time
 from collections.abc import Callable
@@ -179,16 +180,28 @@ class RosHarness:
         self.context = Context()
         rclpy.init(context=self.context)
         self.executor = SingleThreadedExecutor(context=self.context)
+        self.spin_errors: list[str] = []
         self._thread = threading.Thread(target=self._spin, name="test-executor", daemon=True)
         self._thread.start()
         self._count = 0
 
     def _spin(self) -> None:
-        try:
-            while self.context.ok():
+        """Spin until the context shuts down, surviving an exception of one spin.
+
+        A test thread that destroys a subscription or timer (a lifecycle transition called directly, not through
+        the node's services) while this thread is between its wait and the dispatch makes rclpy's executor raise
+        ``InvalidHandle`` for the destroyed entity. Ending the thread there (as an earlier version did) left every
+        later wait of the module to time out with no reason given; the error is recorded in ``spin_errors`` and
+        printed, and spinning goes on.
+        """
+        while self.context.ok():
+            try:
                 self.executor.spin_once(timeout_sec=0.05)
-        except Exception:  # noqa: BLE001 - shutdown races end the thread
-            pass
+            except Exception as exc:  # noqa: BLE001 - see the docstring
+                if not self.context.ok():
+                    break
+                self.spin_errors.append(f"{type(exc).__name__}: {exc}")
+                print(f"test-executor: spin_once raised {type(exc).__name__}: {exc} (spinning on)", file=sys.stderr)
 
     def namespace(self, tag: str) -> str:
         self._count += 1

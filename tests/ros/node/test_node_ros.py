@@ -286,6 +286,29 @@ def test_deactivate_stops_serving_and_activate_resumes(setup):
     assert stamp_ns(probe.request(img, info).header.stamp) == stamp_ns(img.header.stamp)
 
 
+def test_harness_executor_survives_an_exception_of_one_spin(setup, ros, monkeypatch):
+    """The flake of session 12: an executor error (InvalidHandle of an entity destroyed by a transition called
+    from the test thread) ended the spin thread silently and the next request timed out."""
+    from rclpy.exceptions import InvalidHandle
+
+    node, probe = setup({})
+    real, raised = ros.executor.spin_once, []
+
+    def once(*args, **kwargs):
+        if not raised:
+            raised.append(1)
+            raise InvalidHandle("destroyed while the executor was dispatching")
+        return real(*args, **kwargs)
+
+    before = len(ros.spin_errors)
+    monkeypatch.setattr(ros.executor, "spin_once", once)
+    assert wait_until(lambda: len(ros.spin_errors) > before, 10.0)
+    assert "InvalidHandle" in ros.spin_errors[-1] and ros._thread.is_alive()
+    probe.wait_connected()
+    img, info = good(950)
+    assert stamp_ns(probe.request(img, info).header.stamp) == stamp_ns(img.header.stamp)
+
+
 def test_missing_or_foreign_model_refuses_to_configure(setup, models, capfd):
     for model, words in (("/nonexistent/model.onnx", "file not found"), (models["plain_onnx"], "not a SkyEye export")):
         node, _ = setup({"model": model}, start=False)
