@@ -82,6 +82,7 @@ ransac_min_points: 5
 ransac_inlier_m: 0.15
 ransac_seed: 0
 grow_away_from_camera: true   # a box shorter than its prior grows on the side away from the camera
+box_percentile: 1.0           # observed extents: the points' 1st..99th percentile (robust to stray points)
 
 # outputs
 vis_every: 25             # side-by-side picture (FV label | pseudolabel | GT) every N-th frame; 0 = none

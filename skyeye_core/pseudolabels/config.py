@@ -149,6 +149,7 @@ class PseudolabelConfig:
     ransac_inlier_m: float = 0.15
     ransac_seed: int = 0
     grow_away_from_camera: bool = True
+    box_percentile: float = 1.0  # a box's observed extents span its points' p-th to (100 - p)-th percentile
     # outputs
     vis_every: int = 25  # side-by-side picture every N-th written frame; 0 = none
 
@@ -158,6 +159,8 @@ class PseudolabelConfig:
 
         if self.depth not in DEPTH_SOURCES:
             bad(f"depth must be one of {DEPTH_SOURCES}, got {self.depth!r}")
+        if not (0.0 <= self.box_percentile < 50.0):
+            bad(f"box_percentile must be in [0, 50), got {self.box_percentile}")
         if len(self.dynamic_window) != 2 or min(self.dynamic_window) < 0:
             bad(f"dynamic_window must be (past, future) with both >= 0, got {self.dynamic_window}")
         if self.flat_depth not in FLAT_DEPTH_MODES:

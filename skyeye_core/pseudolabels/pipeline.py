@@ -160,7 +160,7 @@ def _dynamic_layer(points: np.ndarray, ids: np.ndarray, cells: np.ndarray, on_su
             e = fit_ellipse_ransac(xz[first], iterations=cfg.ransac_iterations, inlier_m=cfg.ransac_inlier_m,
                                    min_points=cfg.ransac_min_points, max_semi_axis=pc.length_m[1], rng=rng)
             class_boxes.append(box_from_cluster(xz, e, cid, pc.length_m, pc.width_m, camera_xz=camera_xz,
-                                                grow_away=cfg.grow_away_from_camera))
+                                                grow_away=cfg.grow_away_from_camera, percentile=cfg.box_percentile))
         rasterise_boxes(class_boxes, grid, layer)
         boxes.extend(class_boxes)
     return layer, boxes

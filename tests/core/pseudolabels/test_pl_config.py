@@ -40,6 +40,8 @@ def test_unknown_key_is_an_error_naming_the_file(tmp_path):
         "geometric: {raised_height_m: -0.1}",
         "fused: {agree_rel: -1}",
         "ground_tolerance_m: .nan",
+        "box_percentile: 50",
+        "fused: {shape_classes: [road]}",
     ],
 )
 def test_impossible_values_are_rejected(tmp_path, yaml_text):
