@@ -6,6 +6,7 @@ Unknown keys are an error (naming the file and key).
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Literal, get_args
@@ -102,7 +103,9 @@ class LossConfig:
             the hinge instead (a crown is nearer than the plane through its trunk); null = the whole run keeps it.
         ground_roof_height_m: the same for car pixels higher than this above their contact (bonnet, roof, glasshouse:
             farther than the face the stixel places); with ``edge_hinge_weight > 0`` they are held in a band instead:
-            at least that depth and at most ``1 + roof_band_rel`` times it (a car is a few metres long); null = off.
+            at least that depth and at most ``1 + roof_band_rel`` times it (a car is a few metres long), in the same
+            mean as the bottom-edge and crown bounds; applies only with ``ground_classes: geometric`` and
+            ``ground_weight > 0``; null = off.
         roof_band_rel: the band's relative width (0.3: a roof 3 m behind the face at 10 m).
     """
 
@@ -136,7 +139,7 @@ class LossConfig:
             v = getattr(self, key)
             if v is not None and not v > 0:
                 raise ValueError(f"loss.{key} must be > 0 m or null, got {v}")
-        if not self.roof_band_rel > 0:
+        if not (math.isfinite(self.roof_band_rel) and self.roof_band_rel > 0):
             raise ValueError(f"loss.roof_band_rel must be > 0, got {self.roof_band_rel}")
         if self.ground_propagate_offsets:
             offs = self.ground_propagate_offsets

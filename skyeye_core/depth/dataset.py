@@ -128,8 +128,8 @@ class DepthSamples:
 
     def batch(self, ids: torch.Tensor) -> dict[str, torch.Tensor]:
         """``target (B, 3, H, W)`` and ``sources (B, S, 3, H, W)`` float [0, 1], ``K``, ``T_src_tgt``; with labels
-        ``labels (B, H, W)`` uint8, with geometric depth ``geo (B, 1, H, W)`` float32 metres, with the bottom-edge
-        bound ``edge (B, 1, H, W)`` float32 metres."""
+        ``labels (B, H, W)`` uint8, with geometric depth ``geo (B, 1, H, W)`` float32 metres, with the bounds
+        ``edge (B, 1, H, W)`` float32 metres (> 0 upper bound, < 0 minus a band's lower end, 0 none)."""
         t = self.images[self.targets[ids]].float() / 255.0
         s = self.images[self.sources[ids]].float() / 255.0
         out = {"target": t, "sources": s, "K": self.K[ids].clone(), "T_src_tgt": self.T_src_tgt[ids].clone()}

@@ -10,7 +10,8 @@ Rule, per pixel (``geo`` = :func:`~skyeye_core.depth.geometric.geometric_depth`,
    network's depth ratio to the run's lowest pixel**, clipped to ``[1, shape_max_ratio]``: the stixel puts every
    pixel of a column at its ground contact (a car's roof and bonnet land on its visible face); the network, whose
    error is mostly one scale per object, says how much farther each pixel is than the contact, and the geometry keeps
-   the scale. Nothing of a run standing on the ground is nearer than its contact, hence the lower clip;
+   the scale. Nothing of a run standing on the ground is nearer than its contact, hence the lower clip. It takes
+   precedence over rule 1 (a network that agrees with the stixel lends only its ratio there too);
 3. ``geo`` unknown, a vertical class (a facade above a car, a run on the image's bottom edge): **net** when
    ``fill_vertical`` (the only depth there is; ``fill_classes`` narrows it to some classes), else none; flat
    classes and sky/unknown: none.

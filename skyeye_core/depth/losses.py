@@ -306,8 +306,9 @@ def depth_loss(sig: dict[int, torch.Tensor], to_depth: Callable[[torch.Tensor], 
         movable: (B, 1, H, W) bool, the movable-class region (the semantic mask). ``cfg.mask_rule`` ``class``
             leaves all of it out of the photometric term, ``warp`` only its pixels that :func:`motion_mask` finds
             moving at the full scale (decided once, applied at every scale).
-        edge_bound: (B, 1, H, W) bottom-edge bound in metres (0 = none); with ``cfg.edge_hinge_weight > 0`` adds
-            ``edge_hinge_weight * edge_hinge_loss`` at every scale.
+        edge_bound: (B, 1, H, W) bounds in metres: > 0 an upper bound (bottom edge, crowns), < 0 minus the lower
+            end of a band (car roofs), 0 = none; with ``cfg.edge_hinge_weight > 0`` adds ``edge_hinge_weight *
+            edge_hinge_loss`` at every scale (one mean over all bounded pixels of both kinds).
     """
     h, w = target.shape[-2:]
     full_identity = _identity(target, sources, cfg.ssim_weight) if cfg.automask else None

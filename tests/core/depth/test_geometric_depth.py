@@ -9,7 +9,7 @@ import pytest
 
 from skyeye_core.classes import FV_CLASSES
 from skyeye_core.depth.fused import FusedDepthConfig, fuse_depth
-from skyeye_core.depth.geometric import GeometricDepthConfig, geometric_depth
+from skyeye_core.depth.geometric import GeometricDepthConfig, geometric_depth, run_bottom_rows
 from skyeye_core.errors import InputError
 from skyeye_core.geometry import make_K
 from skyeye_core.sim import make_T_base_cam
@@ -148,6 +148,11 @@ def test_fused_fill_classes_fill_only_the_named_vertical_classes():
         FusedDepthConfig(fill_classes=("road",))
 
 
+def test_run_bottom_rows_are_the_lowest_row_of_each_same_class_run():
+    lab = np.array([[SKY, SKY], [CAR, CAR], [CAR, ROAD], [ROAD, CAR]], np.uint8)
+    assert run_bottom_rows(lab).tolist() == [[0, 0], [2, 1], [2, 2], [3, 3]]  # (row, col); the bottom row ends runs
+
+
 def test_fused_shape_rule_scales_the_stixel_by_the_networks_ratio_to_the_contact_pixel():
     T = make_T_base_cam(0.0, CAM_H, 1.2)
     lab = _scene(30)
@@ -156,10 +161,14 @@ def test_fused_shape_rule_scales_the_stixel_by_the_networks_ratio_to_the_contact
     geo = geometric_depth(lab, K, T)
     contact = geo[39, 70]
     assert contact > 0 and np.allclose(geo[20:40, 60:90], contact)
-    net = np.full(geo.shape, 9.0, np.float32)  # the network's own scale is wrong (contact row 9 m)...
-    net[20:25, 60:90] = 9.0 * 1.2  # ...but its roof is 20 % farther than the contact
-    net[25:30, 60:90] = 9.0 * 3.0  # an outlier: clipped to shape_max_ratio
-    net[30:35, 60:90] = 9.0 * 0.8  # nearer than the contact: clipped to the contact (nothing stands in front of it)
+    # the network's own scale is wrong and differs per column; its road below the car reads 2x (a wrong pixel to
+    # take as the contact)
+    col_scale = 9.0 + 0.1 * np.arange(W, dtype=np.float32)[None, :]
+    net = np.repeat(col_scale, H, axis=0)
+    net[40:] *= 2.0
+    net[20:25] *= 1.2  # the roof: 20 % farther than the contact
+    net[25:30] *= 3.0  # an outlier: clipped to shape_max_ratio
+    net[30:35] *= 0.8  # nearer than the contact: clipped to the contact (nothing stands in front of it)
     cfg = FusedDepthConfig(agree_rel=0.0, shape_classes=("car",), shape_max_ratio=1.5, geometry_check_log=None)
     f = fuse_depth(geo, net, lab, cfg)
     assert np.allclose(f[20:25, 60:90], contact * 1.2, rtol=1e-5)
@@ -167,6 +176,11 @@ def test_fused_shape_rule_scales_the_stixel_by_the_networks_ratio_to_the_contact
     assert np.allclose(f[30:40, 60:90], contact, rtol=1e-5)  # the clipped-near band and the contact rows themselves
     assert (f[10:20, 60:90] == 0).all() and np.array_equal(f[lab == ROAD], geo[lab == ROAD])
     assert np.array_equal(fuse_depth(geo, net, lab, FusedDepthConfig(agree_rel=0.0, geometry_check_log=None)), geo)
+    # rule 2b takes precedence over rule 1: a network that agrees with the stixel still only lends its ratio
+    agreeing = np.where(lab == CAR, np.float32(contact) * np.where(np.arange(H)[:, None] < 25, 1.1, 1.0), geo)
+    f1 = fuse_depth(geo, agreeing.astype(np.float32), lab, FusedDepthConfig(agree_rel=0.15, shape_classes=("car",),
+                                                                           geometry_check_log=None))
+    assert np.allclose(f1[20:25, 60:90], contact * 1.1, rtol=1e-5) and np.allclose(f1[25:40, 60:90], contact)
     with pytest.raises(ValueError, match="shape_classes.*'sky'"):
         FusedDepthConfig(shape_classes=("sky",))
     with pytest.raises(ValueError, match="shape_max_ratio"):

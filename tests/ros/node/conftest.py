@@ -13,3 +13,4 @@ def ros():
     harness = RosHarness()
     yield harness
     harness.close()
+    assert not harness.unexpected_errors, f"the executor thread raised: {harness.unexpected_errors[:3]}"

@@ -22,6 +22,7 @@ from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray
 from nav_msgs.msg import OccupancyGrid
 from rclpy.context import Context
+from rclpy.exceptions import InvalidHandle
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -181,6 +182,7 @@ class RosHarness:
         rclpy.init(context=self.context)
         self.executor = SingleThreadedExecutor(context=self.context)
         self.spin_errors: list[str] = []
+        self.unexpected_errors: list[str] = []
         self._thread = threading.Thread(target=self._spin, name="test-executor", daemon=True)
         self._thread.start()
         self._count = 0
@@ -191,8 +193,10 @@ class RosHarness:
         A test thread that destroys a subscription or timer (a lifecycle transition called directly, not through
         the node's services) while this thread is between its wait and the dispatch makes rclpy's executor raise
         ``InvalidHandle`` for the destroyed entity. Ending the thread there (as an earlier version did) left every
-        later wait of the module to time out with no reason given; the error is recorded in ``spin_errors`` and
-        printed, and spinning goes on.
+        later wait of the module to time out with no reason given. ``InvalidHandle`` is recorded in
+        ``spin_errors`` and spinning goes on; anything else (a callback that raised: the node's callbacks catch
+        their own errors, so that is a bug) is also recorded in ``unexpected_errors``, which fails the module's
+        teardown (``conftest.ros``).
         """
         while self.context.ok():
             try:
@@ -200,8 +204,12 @@ class RosHarness:
             except Exception as exc:  # noqa: BLE001 - see the docstring
                 if not self.context.ok():
                     break
-                self.spin_errors.append(f"{type(exc).__name__}: {exc}")
-                print(f"test-executor: spin_once raised {type(exc).__name__}: {exc} (spinning on)", file=sys.stderr)
+                what = f"{type(exc).__name__}: {exc}"
+                self.spin_errors.append(what)
+                if not isinstance(exc, InvalidHandle):
+                    self.unexpected_errors.append(what)
+                    time.sleep(0.01)  # an error that repeats every spin must not spin hot
+                print(f"test-executor: spin_once raised {what} (spinning on)", file=sys.stderr)
 
     def namespace(self, tag: str) -> str:
         self._count += 1
