@@ -93,9 +93,11 @@ class DepthSamples:
                 (:class:`~skyeye_core.depth.geometric.GeometricDepthConfig`); None = none. With ``edge_classes``
                 the crown pixels it removes (and nothing carried refills) keep their stixel depth as an upper bound
                 in ``edge`` (a crown is nearer than the vertical plane through its trunk's contact).
-            roof_height_m: the geometric depth's car height cap (the same config); with ``edge_classes`` the car
-                pixels it removes (and nothing carried refills) keep their stixel depth as the lower end of a band
-                in ``edge``, stored negated.
+            roof_height_m: the car height cap of the target's own stixels (the same config): the car pixels it
+                removes get no geometric depth and nothing carried either (the earlier frames' stixels put the
+                roof on the face too); with ``edge_classes`` they keep their stixel depth as the lower end of a band
+                in ``edge``, stored negated. The frames carried into a target keep their whole car runs, so a car
+                without a contact in the target (cut by the bottom edge) keeps its carried depth as before.
             workers: processes reading the extracts (one scene run of one extract per task, the longest first);
                 the samples are the same, in the same order, for any number. With more than one, ``progress``
                 advances by whole scenes.
@@ -209,7 +211,8 @@ def _collect_extract(path: Path, image_wh: tuple[int, int], offsets: tuple[int, 
     from .geometric import FLAT_FV, GeometricDepthConfig, bottom_edge_bound, geometric_depth
     from .propagate import carried_into
 
-    geo_cfg = GeometricDepthConfig(canopy_height_m=canopy_height_m, roof_height_m=roof_height_m)
+    geo_cfg = GeometricDepthConfig(canopy_height_m=canopy_height_m)  # targets and the frames carried into them
+    roof_cfg = GeometricDepthConfig(canopy_height_m=canopy_height_m, roof_height_m=roof_height_m)  # targets only
     W, H = image_wh
     imgs: list[np.ndarray] = []
     tgt, srcs, Ks, Ts, names, labs, geos, edges = [], [], [], [], [], [], [], []
@@ -255,17 +258,25 @@ def _collect_extract(path: Path, image_wh: tuple[int, int], offsets: tuple[int, 
             roof = None  # car pixels above the roof height: their run's contact depth, the lower end of a band
             if geometric is not None:
                 g = geo_label(f.index, lab)[0]
+                roof_px = None
+                if geometric == "geometric" and roof_height_m is not None:
+                    # the cap applies to the target's own stixels; its roof pixels take no carried depth either (a
+                    # car's earlier stixels put its roof on its face too), while a car without a contact in this
+                    # frame (cut by the bottom edge) keeps the depth carried from earlier frames, roof included
+                    capped = geometric_depth(lab, ex.K_of(f.index), ex.T_base_cam, roof_cfg)
+                    roof_px = (g > 0) & (capped == 0)
+                    roof = np.where(roof_px, g, np.float32(0.0))
+                    g = capped
                 if geometric == "flat":
                     g = np.where(flat_lut[lab], g, 0.0)
                 elif propagate is not None:
-                    g = np.where(g > 0, g, carried_into(ex, f.index, geo_label, *propagate))
-                capped = (canopy_height_m, roof_height_m)
-                if geometric == "geometric" and edge_classes is not None and any(c is not None for c in capped):
+                    keep = g > 0 if roof_px is None else (g > 0) | roof_px
+                    g = np.where(keep, g, carried_into(ex, f.index, geo_label, *propagate))
+                if geometric == "geometric" and edge_classes is not None and canopy_height_m is not None:
                     full = geometric_depth(lab, ex.K_of(f.index), ex.T_base_cam)
-                    if canopy_height_m is not None:
-                        crown = np.where((lab == FV_VEGETATION) & (g == 0), full, np.float32(0.0))
-                    if roof_height_m is not None:
-                        roof = np.where((lab == _CAR) & (g == 0), full, np.float32(0.0))
+                    crown = np.where((lab == FV_VEGETATION) & (g == 0), full, np.float32(0.0))
+                if edge_classes is None:
+                    roof = None
                 for j in [j for j in geo_of if j < f.index + reach]:  # no later target needs them
                     del geo_of[j]
                 geos.append(cv2.resize(g, tuple(image_wh), interpolation=cv2.INTER_NEAREST).astype(np.float16))

@@ -65,3 +65,39 @@ def test_car_pixels_above_the_roof_height_lose_the_stixel_target_and_keep_it_as_
     assert np.allclose(e[10:45, 60:70], -contact, rtol=1e-3)  # negative: the lower end of a band
     assert (e[45:, 60:70] == 0).all()
     assert np.allclose(g[10:50, 20:30], contact, rtol=1e-3) and (e[:, 20:30] == 0).all()  # vegetation: no roof cap
+
+
+def test_roof_pixels_take_no_carried_depth_while_the_face_keeps_its_target(tmp_path):
+    from skyeye_core.depth.dataset import DepthSamples
+
+    ex = _tree_extract(tmp_path / "ex")
+    kw = dict(image_wh=(W, H), offsets=(-1, 1), geometric="geometric", edge_classes=(CAR,),
+              propagate=((-1,), 1, 0.1))
+    plain = DepthSamples.from_extracts([ex], **kw)  # target frame 1, frame 0 carried into it
+    s = DepthSamples.from_extracts([ex], **kw, roof_height_m=0.8)
+    contact = CAM_H / ((49.5 - 40.0) / 100.0)
+    g, e = s.geo[0, 0].float().numpy(), s.edge[0, 0].float().numpy()
+    assert np.allclose(plain.geo[0, 0].float().numpy()[10:50, 60:70], contact, rtol=2e-3)
+    assert (g[10:45, 60:70] == 0).all()  # frame 0's stixels of the roof (on the face) are not carried in
+    assert np.allclose(e[10:45, 60:70], -contact, rtol=2e-3) and np.allclose(g[45:50, 60:70], contact, rtol=2e-3)
+
+
+def test_a_car_cut_by_the_bottom_edge_keeps_its_carried_depth_roof_included(tmp_path):
+    from skyeye_core.data import ArrayFrame, write_extract
+    from skyeye_core.depth.dataset import DepthSamples
+
+    R_base_cam = np.array([[0.0, 0, 1], [-1, 0, 0], [0, -1, 0]])
+    seen = np.full((H, W), SKY, np.uint8)
+    seen[50:] = ROAD
+    seen[10:50, 60:70] = CAR  # frame 0: standing on row 50
+    cut = seen.copy()
+    cut[10:, 60:70] = CAR  # frames 1-2: the same car now reaches the image's bottom edge (no contact)
+    frames = [ArrayFrame(stamp_ns=k * 100_000_000, T_odom_cam=make_T(R_base_cam, np.array([0.01 * k, 0.0, CAM_H])),
+                         rgb=np.zeros((H, W, 3), np.uint8), fv_labels=seen if k == 0 else cut) for k in range(3)]
+    ex = write_extract(tmp_path / "ex", K, make_T(R_base_cam, np.array([0.0, 0.0, CAM_H])), frames)
+    s = DepthSamples.from_extracts([ex], image_wh=(W, H), offsets=(-1, 1), geometric="geometric",
+                                   edge_classes=(CAR,), propagate=((-1,), 1, 0.1), roof_height_m=0.8)
+    g = s.geo[0, 0].float().numpy()
+    contact = CAM_H / ((49.5 - 40.0) / 100.0)
+    assert np.allclose(g[10:50, 60:70], contact, rtol=0.01)  # carried from frame 0, the rows above 0.8 m too
+    assert (s.edge[0, 0].float().numpy()[10:50, 60:70] >= 0).all()  # no band: the target has no stixel of its own
