@@ -10,7 +10,6 @@ the source camera (``T_cami_cam0`` with cam0 = target, DESIGN.md section 4). Sam
 from __future__ import annotations
 
 import math
-
 from collections.abc import Callable
 
 import torch
