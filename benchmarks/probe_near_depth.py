@@ -60,7 +60,8 @@ def main(argv=None) -> int:
             if lc.ground_propagate_offsets else None)
     s = DepthSamples.from_extracts([a.extract], cfg.image_wh, lc.source_offsets, labels=True, geometric=lc.ground_classes,
                                    edge_classes=edge, propagate=prop, canopy_height_m=lc.ground_canopy_height_m,
-                                   roof_height_m=lc.ground_roof_height_m)
+                                   roof_height_m=lc.ground_roof_height_m,
+                                   overhang_m=lc.ground_overhang_m)
     ex = Extract(a.extract)
     W, H = cfg.image_wh
     acc: dict[str, dict[str, list]] = {c: {k: [] for k in ("gt", "pred", "geo", "edge")} for c in CLASSES}

@@ -7,6 +7,7 @@ Unknown keys are an error (naming the file and key).
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Literal, get_args
@@ -14,7 +15,7 @@ from typing import Literal, get_args
 from ..classes import FV_CLASSES
 from ..config import config_from_dict, config_to_dict, read_profile_yaml
 from ..model.config import EncoderConfig
-from .geometric import VERTICAL_FV
+from .geometric import VERTICAL_FV, GeometricDepthConfig
 
 __all__ = [
     "DecoderConfig",
@@ -107,6 +108,10 @@ class LossConfig:
             mean as the bottom-edge and crown bounds; applies only with ``ground_classes: geometric`` and
             ``ground_weight > 0``; null = off.
         roof_band_rel: the band's relative width (0.3: a roof 3 m behind the face at 10 m).
+        ground_overhang_m: with ``ground_classes: geometric``, per object class the lateral reach of the stixels'
+            overhang rule (``GeometricDepthConfig.overhang_m``, e.g. ``{person: 0.3, two_wheeler: 0.6, truck:
+            0.3}``: a bicycle's frame seen side-on, a rider's legs, a cargo box wider than its chassis take the
+            object's nearer contact beside them), in the target and in the frames carried into it; null = off.
     """
 
     source_offsets: tuple[int, ...] = (-1, 1)
@@ -133,8 +138,15 @@ class LossConfig:
     ground_canopy_height_m: float | None = None
     ground_roof_height_m: float | None = None
     roof_band_rel: float = 0.3
+    ground_overhang_m: Mapping[str, float] | tuple[tuple[str, float], ...] | None = None
 
     def __post_init__(self) -> None:
+        if self.ground_overhang_m is not None:
+            try:
+                norm = GeometricDepthConfig(overhang_m=self.ground_overhang_m).overhang_m
+            except (TypeError, ValueError) as exc:
+                raise ValueError(f"loss.ground_overhang_m: {exc}") from None
+            object.__setattr__(self, "ground_overhang_m", norm)
         for key in ("ground_canopy_height_m", "ground_roof_height_m"):
             v = getattr(self, key)
             if v is not None and not v > 0:

@@ -77,6 +77,7 @@ class DepthSamples:
                       edge_classes: tuple[int, ...] | None = None,
                       propagate: tuple[tuple[int, ...], int, float] | None = None,
                       canopy_height_m: float | None = None, roof_height_m: float | None = None,
+                      overhang_m: tuple[tuple[str, float], ...] | None = None,
                       workers: int = 1) -> DepthSamples:
         """Collect every frame whose source frames exist in the same scene.
 
@@ -98,6 +99,8 @@ class DepthSamples:
                 roof on the face too); with ``edge_classes`` they keep their stixel depth as the lower end of a band
                 in ``edge``, stored negated. The frames carried into a target keep their whole car runs, so a car
                 without a contact in the target (cut by the bottom edge) keeps its carried depth as before.
+            overhang_m: the stixels' overhang rule (``GeometricDepthConfig.overhang_m``), in the targets and the
+                frames carried into them; None = off.
             workers: processes reading the extracts (one scene run of one extract per task, the longest first);
                 the samples are the same, in the same order, for any number. With more than one, ``progress``
                 advances by whole scenes.
@@ -107,7 +110,7 @@ class DepthSamples:
         paths = [Path(p) for p in paths]
         opts = dict(image_wh=tuple(image_wh), offsets=tuple(offsets), labels=labels, geometric=geometric,
                     edge_classes=edge_classes, propagate=propagate, canopy_height_m=canopy_height_m,
-                    roof_height_m=roof_height_m)
+                    roof_height_m=roof_height_m, overhang_m=overhang_m)
         if workers > 1:
             parts = _collect_parallel(paths, opts, workers, progress)
         else:
@@ -201,7 +204,7 @@ def colour_jitter(images: torch.Tensor, amount: float, gen: torch.Generator) -> 
 def _collect_extract(path: Path, image_wh: tuple[int, int], offsets: tuple[int, ...], labels: bool,
                      geometric: str | None, edge_classes: tuple[int, ...] | None,
                      propagate: tuple[tuple[int, ...], int, float] | None, canopy_height_m: float | None = None,
-                     roof_height_m: float | None = None,
+                     roof_height_m: float | None = None, overhang_m: tuple[tuple[str, float], ...] | None = None,
                      progress: Any = None, span: tuple[int, int] | None = None) -> dict[str, Any]:
     """The samples of one extract as numpy arrays (``tgt`` / ``srcs`` index its own ``imgs``); see
     :meth:`DepthSamples.from_extracts` for the arguments. Keys: ``imgs (N, 3, H, W) uint8``, ``tgt (M,) int64``,
@@ -211,8 +214,9 @@ def _collect_extract(path: Path, image_wh: tuple[int, int], offsets: tuple[int, 
     from .geometric import FLAT_FV, GeometricDepthConfig, bottom_edge_bound, geometric_depth
     from .propagate import carried_into
 
-    geo_cfg = GeometricDepthConfig(canopy_height_m=canopy_height_m)  # targets and the frames carried into them
-    roof_cfg = GeometricDepthConfig(canopy_height_m=canopy_height_m, roof_height_m=roof_height_m)  # targets only
+    geo_cfg = GeometricDepthConfig(canopy_height_m=canopy_height_m, overhang_m=overhang_m)  # targets + carried
+    roof_cfg = GeometricDepthConfig(canopy_height_m=canopy_height_m, roof_height_m=roof_height_m,
+                                    overhang_m=overhang_m)  # targets only
     W, H = image_wh
     imgs: list[np.ndarray] = []
     tgt, srcs, Ks, Ts, names, labs, geos, edges = [], [], [], [], [], [], [], []

@@ -15,7 +15,12 @@
   ``canopy_height_m`` set, vegetation pixels whose point on that plane lies higher than it above the contact get
   none either: a tree crown overhangs its trunk (it is nearer than the trunk's plane by up to its radius), and a
   crown above a farther tree row would get that row's contact. With ``roof_height_m`` set, so do car pixels higher
-  than it (the bonnet, roof and glasshouse lie behind the car's vertical face).
+  than it (the bonnet, roof and glasshouse lie behind the car's vertical face). With ``overhang_m`` set, an object
+  pixel (person, two-wheeler, car, truck) whose run ends above the object's true contact, with the ground seen
+  below it (a bicycle's frame and the top of its wheels seen side-on, a rider's legs beside the bicycle, a truck's
+  cargo box wider than its chassis, a pedestrian's torso wider than the legs: the contact lands far behind the
+  object), takes the nearest contact of the same connected object within the class's ``overhang_m`` sideways,
+  where that one is more than ``overhang_min_ratio`` times nearer.
 * **sky, unknown (255)** and every pixel whose ray does not meet the ground in front of the camera: none (0).
 
 The horizon may lie above the image (the camera looks down: every pixel sees the ground); if it lies below the
@@ -26,9 +31,11 @@ image no pixel sees the ground and :class:`InputError` says so. Cost: a dozen ve
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass
 from functools import lru_cache
 
+import cv2
 import numpy as np
 
 from ..classes import FV_CLASSES, FV_VEGETATION, IGNORE_ID
@@ -42,6 +49,7 @@ RAISED_FV: tuple[int, ...] = tuple(FV_CLASSES.index(n) for n in ("sidewalk", "te
 VERTICAL_FV: tuple[int, ...] = tuple(FV_CLASSES.index(n) for n in
                                      ("building", "vegetation", "person", "two_wheeler", "car", "truck"))
 
+_OBJECT_NAMES = ("person", "two_wheeler", "car", "truck")
 _NEEDS = ("the camera extrinsics T_base_cam (base_link -> camera optical frame: /tf_static in the bag, or "
           "`skyeye extract --T-base-cam 'x y z roll pitch yaw'`)")
 
@@ -60,6 +68,13 @@ class GeometricDepthConfig:
             vertical only up to its belt line (bonnet, roof and the glasshouse lie behind the face the stixel
             places; on the tuning town 20 the stixel is within 1 % of depth GT up to 0.9 m and 7-8 % too near above);
             None = every pixel of the run keeps the contact's depth.
+        overhang_m: per object class (person, two_wheeler, car, truck), the lateral reach in metres (at the
+            neighbour's depth) within which a pixel looks, among the image columns of its own connected object
+            (8-connected pixels of its class), for a nearer contact; e.g. ``{two_wheeler: 0.9, person: 0.3}``
+            (normalised to sorted (name, reach) pairs); None = off (every run keeps its own contact).
+        overhang_min_ratio: a pixel takes that nearer contact only where its own contact is more than this many
+            times farther (an overhang seen over the road puts it 1.4-3x too far; an oblique car side's
+            neighbouring columns differ by a few per cent and keep their own).
     """
 
     raised_height_m: float = 0.15
@@ -67,6 +82,8 @@ class GeometricDepthConfig:
     max_depth_m: float = 80.0
     canopy_height_m: float | None = None
     roof_height_m: float | None = None
+    overhang_m: Mapping[str, float] | tuple[tuple[str, float], ...] | None = None
+    overhang_min_ratio: float = 1.2
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.raised_height_m) and 0.0 <= self.raised_height_m < 1.0):
@@ -75,6 +92,17 @@ class GeometricDepthConfig:
             raise ValueError(f"contact_gap_px must be >= 0, got {self.contact_gap_px}")
         if not (math.isfinite(self.max_depth_m) and self.max_depth_m > 0):
             raise ValueError(f"max_depth_m must be > 0, got {self.max_depth_m}")
+        if not (math.isfinite(self.overhang_min_ratio) and self.overhang_min_ratio >= 1.0):
+            raise ValueError(f"overhang_min_ratio must be >= 1, got {self.overhang_min_ratio}")
+        if self.overhang_m is not None:
+            pairs = tuple(sorted((dict(self.overhang_m) if isinstance(self.overhang_m, Mapping)
+                                  else dict(self.overhang_m)).items()))
+            for name, reach in pairs:
+                if name not in _OBJECT_NAMES:
+                    raise ValueError(f"overhang_m: class '{name}' is not one of {list(_OBJECT_NAMES)}")
+                if not (isinstance(reach, (int, float)) and math.isfinite(reach) and reach > 0):
+                    raise ValueError(f"overhang_m: {name}: expected a reach > 0 m, got {reach!r}")
+            object.__setattr__(self, "overhang_m", tuple((n, float(r)) for n, r in pairs) or None)
         for key in ("canopy_height_m", "roof_height_m"):
             v = getattr(self, key)
             if v is not None and not (math.isfinite(v) and v > 0):
@@ -247,8 +275,43 @@ def geometric_depth(fv_labels: np.ndarray, K: np.ndarray, T_base_cam: np.ndarray
         for cls, cap in ((FV_VEGETATION, cfg.canopy_height_m), (_CAR, cfg.roof_height_m)):
             if cap is not None:
                 ok &= ~((lab8 == cls) & (above > cap))
+    if cfg.overhang_m is not None:
+        t = np.where(ok, t, np.float32(0.0))
+        for name, reach_m in cfg.overhang_m:
+            t = _overhang(t, lab8 == FV_CLASSES.index(name), float(K[0, 0]), reach_m, cfg.overhang_min_ratio)
     out[ok] = t[ok]
     out[out > cfg.max_depth_m] = 0.0
+    return out
+
+
+def _overhang(t: np.ndarray, mask: np.ndarray, fx: float, reach_m: float, min_ratio: float) -> np.ndarray:
+    """Contacts (H, W) ``t`` (0 = none) of the class ``mask`` (H, W) bool with overhangs replaced.
+
+    Per 8-connected object of ``mask``: ``near[c]`` is the nearest contact among its pixels in column c; a pixel in
+    column c whose own contact exceeds ``min_ratio`` times the nearest ``near[c']`` with ``|c - c'| * near[c'] / fx
+    <= reach_m`` (the columns' lateral offset at that depth) takes it. Pixels outside ``mask`` or without a contact
+    are returned unchanged.
+    """
+    has = mask & (t > 0)
+    if not has.any():
+        return t
+    n, comp, stats, _ = cv2.connectedComponentsWithStats(mask.astype(np.uint8), connectivity=8)
+    out = t.copy()
+    reach_px = reach_m * fx
+    for k in np.unique(comp[has]):
+        x0, y0, w, h = (int(v) for v in stats[k, :4])
+        sub = comp[y0:y0 + h, x0:x0 + w] == k
+        own = np.where(sub & (t[y0:y0 + h, x0:x0 + w] > 0), t[y0:y0 + h, x0:x0 + w], np.float32(np.inf))
+        near = own.min(axis=0)  # (w,) nearest contact per column of this object
+        best = near.copy()
+        s_max = min(w - 1, int(math.ceil(reach_px / float(near[np.isfinite(near)].min()))))
+        for s in range(1, s_max + 1):
+            np.minimum(best[:-s], np.where(near[s:] * s <= reach_px, near[s:], np.inf), out=best[:-s])
+            np.minimum(best[s:], np.where(near[:-s] * s <= reach_px, near[:-s], np.inf), out=best[s:])
+        swap = np.isfinite(own) & (own > min_ratio * best[None, :])
+        if swap.any():
+            view = out[y0:y0 + h, x0:x0 + w]
+            view[swap] = np.broadcast_to(best[None, :], own.shape)[swap]
     return out
 
 

@@ -184,6 +184,7 @@ def _train(extracts, cfg: DepthConfig, out: Path, val, overwrite: bool, time_lim
                                           edge_classes=edge_classes, propagate=propagate,
                                           canopy_height_m=cfg.loss.ground_canopy_height_m,
                                           roof_height_m=cfg.loss.ground_roof_height_m,
+                                          overhang_m=cfg.loss.ground_overhang_m,
                                           workers=max(1, torch.get_num_threads()))
     val_items = _val_frames([Path(v) for v in val]) if val else None
     total = tc.steps or max(1, tc.epochs * math.ceil(len(data) / tc.batch_size))
