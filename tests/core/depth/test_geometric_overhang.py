@@ -89,3 +89,23 @@ def test_config_normalises_the_mapping_and_rejects_bad_entries():
     assert LossConfig(ground_overhang_m={"two_wheeler": 0.6}).ground_overhang_m == (("two_wheeler", 0.6),)
     with pytest.raises(ValueError, match="loss.ground_overhang_m"):
         LossConfig(ground_overhang_m={"sky": 0.6})
+
+
+def test_depth_training_targets_apply_the_rule(tmp_path):
+    """``DepthSamples.from_extracts(overhang_m=...)`` (``loss.ground_overhang_m``) gives the floating frame the
+    wheel's contact in the geometric target; without it the frame keeps the far road contact."""
+    from skyeye_core.data import ArrayFrame, write_extract
+    from skyeye_core.depth.dataset import DepthSamples
+    from skyeye_core.geometry.se3 import make_T
+
+    R_base_cam = np.array([[0.0, 0, 1], [-1, 0, 0], [0, -1, 0]])  # level camera, CAM_H up
+    lab = _bike()
+    frames = [ArrayFrame(stamp_ns=k * 100_000_000, T_odom_cam=make_T(R_base_cam, np.array([0.01 * k, 0.0, CAM_H])),
+                         rgb=np.zeros((H, W, 3), np.uint8), fv_labels=lab) for k in range(3)]
+    ex = write_extract(tmp_path / "ex", K, make_T(R_base_cam, np.array([0.0, 0.0, CAM_H])), frames)
+    kw = dict(image_wh=(W, H), offsets=(-1, 1), geometric="geometric")
+    plain = DepthSamples.from_extracts([ex], **kw).geo[0, 0].float().numpy()
+    rule = DepthSamples.from_extracts([ex], **kw, overhang_m=(("two_wheeler", 0.6),)).geo[0, 0].float().numpy()
+    assert np.allclose(plain[25:31, 62:70], FRAME_D, rtol=2e-3)  # float16 targets
+    assert np.allclose(rule[25:31, 62:68], WHEEL_D, rtol=2e-3)
+    assert np.allclose(rule[25:31, 68:70], FRAME_D, rtol=2e-3)
