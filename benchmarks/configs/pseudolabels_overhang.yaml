@@ -1,4 +1,5 @@
-# The packaged pseudolabel profile plus the stixel overhang rule (session 14, issue 21; docs/extract_depth.md "Overhangs").
+# The packaged pseudolabel profile with the stixel overhang rule for trucks too (session 14, issue 21; measured and
+# not adopted: tuning town 20 truck 57.9 -> 56.2; the packaged profile has person and two-wheeler only).
 # BEV pseudolabel generator (skyeye pseudolabel): every parameter, with the defaults of
 # skyeye-reference.md section 7.2. Distances in metres. Unknown keys are an error.
 # See docs/pseudolabels.md for what each step does.

@@ -13,6 +13,9 @@ geometric:
   raised_height_m: 0.15   # sidewalk and terrain stand this far above the road (the curb)
   contact_gap_px: 2       # unlabelled pixels allowed between a vertical run and the ground below it
   max_depth_m: 80.0       # contacts farther than this get no depth
+  overhang_m: {person: 0.3, two_wheeler: 0.6}  # floating object parts (a bicycle's frame, a rider's legs) take the
+                          # object's nearer contact within this reach (docs/extract_depth.md "Overhangs"; tuning town 20
+                          # mIoU 56.3 -> 56.6, town 15 50.5 -> 50.5; null = off); trucks left out (town 20 truck -1.7)
 fused:
   agree_rel: 0.15         # network depth within 15 % of the geometry counts as agreeing (then it is used)
   fill_vertical: false    # true: vertical pixels without a ground contact take the network depth (val: worse)

@@ -88,6 +88,11 @@ class DynamicConfig:
         return getattr(self, BEV_CLASSES[bev_id])
 
 
+# The stixel overhang rule of the pseudolabels' geometric depth (session 14, chosen on tuning towns 15 and 20:
+# docs/pseudolabels.md "Overhangs"); the depth network's profiles set their own (``loss.ground_overhang_m``).
+PSEUDOLABEL_OVERHANG_M: dict[str, float] = {"person": 0.3, "two_wheeler": 0.6}
+
+
 @dataclass(frozen=True)
 class PseudolabelConfig:
     """All knobs of the generator. Distances in metres, counts in points/frames/cells.
@@ -104,7 +109,7 @@ class PseudolabelConfig:
     accumulate: bool = True
     lift: LiftMode = "depth"
     dynamic_mode: DynamicMode = "box"
-    geometric: GeometricDepthConfig = field(default_factory=GeometricDepthConfig)
+    geometric: GeometricDepthConfig = field(default_factory=lambda: GeometricDepthConfig(overhang_m=PSEUDOLABEL_OVERHANG_M))
     fused: FusedDepthConfig = field(default_factory=FusedDepthConfig)
     # lifting
     min_depth_m: float = 0.1
