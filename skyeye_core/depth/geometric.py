@@ -95,8 +95,7 @@ class GeometricDepthConfig:
         if not (math.isfinite(self.overhang_min_ratio) and self.overhang_min_ratio >= 1.0):
             raise ValueError(f"overhang_min_ratio must be >= 1, got {self.overhang_min_ratio}")
         if self.overhang_m is not None:
-            pairs = tuple(sorted((dict(self.overhang_m) if isinstance(self.overhang_m, Mapping)
-                                  else dict(self.overhang_m)).items()))
+            pairs = tuple(sorted(dict(self.overhang_m).items()))  # a mapping or (name, reach) pairs
             for name, reach in pairs:
                 if name not in _OBJECT_NAMES:
                     raise ValueError(f"overhang_m: class '{name}' is not one of {list(_OBJECT_NAMES)}")
@@ -295,7 +294,7 @@ def _overhang(t: np.ndarray, mask: np.ndarray, fx: float, reach_m: float, min_ra
     has = mask & (t > 0)
     if not has.any():
         return t
-    n, comp, stats, _ = cv2.connectedComponentsWithStats(mask.astype(np.uint8), connectivity=8)
+    _, comp, stats, _ = cv2.connectedComponentsWithStats(mask.astype(np.uint8), connectivity=8)
     out = t.copy()
     reach_px = reach_m * fx
     for k in np.unique(comp[has]):
