@@ -25,7 +25,13 @@ from .checkpoint import load_depth_model
 from .dataset import load_resized_rgb
 from .refine import snap_edges
 
-__all__ = ["predict_depth", "checkpoint_digest", "default_checkpoint", "resolve_checkpoint", "TRAIN_COMMAND"]
+__all__ = ["predict_depth", "checkpoint_digest", "default_checkpoint", "resolve_checkpoint", "TRAIN_COMMAND",
+           "SNAP_EDGES_PX"]
+
+# Default outline radius of the edge snapping (px of the extract image): chosen on tuning towns 15 and 20, where every
+# within-10 m class improved with it for the shipped 352x96 file and a 704x192 one; held-out towns 21 + 22 with the
+# shipped file: abs rel 0.093 -> 0.089 (docs/extract_depth.md "Object edges").
+SNAP_EDGES_PX = 4
 
 TRAIN_COMMAND = ("skyeye train-depth EXTRACT_DIR --size 352x96 --threads 2 --out models/depth_lite.pt "
                  "(any extract directories with FV labels; see models/README.md)")
@@ -59,7 +65,7 @@ def checkpoint_digest(path: str | Path) -> str:
 
 def predict_depth(extract_dir: str | Path, checkpoint: str | Path | None = None, batch_size: int = 8,
                   overwrite: bool = False, num_threads: int | None = None, progress: bool = True,
-                  log: Callable[[str], object] = print, snap_edges_px: int = 0) -> int:
+                  log: Callable[[str], object] = print, snap_edges_px: int = SNAP_EDGES_PX) -> int:
     """Predict depth for every frame; returns the number of files written.
 
     ``checkpoint`` None = the shipped ``models/depth_lite.pt``. The network runs at its training size: an extract of

@@ -75,7 +75,7 @@ def test_predict_depth_snaps_with_the_fv_label_and_records_the_radius(tmp_path):
     ex_dir = write_corridor_extract(tmp_path / "c", n=6)
     ckpt = tmp_path / "d.pt"
     train_depth([ex_dir], tiny_profile(2), ckpt, **QUIET)
-    assert predict_depth(ex_dir, ckpt, **QUIET) == 6
+    assert predict_depth(ex_dir, ckpt, snap_edges_px=0, **QUIET) == 6
     ex = Extract(ex_dir)
     raw = {i: ex.depth_pred(i).astype(np.float32) for i in range(6)}
     snapped_dir = tmp_path / "s"
@@ -92,6 +92,16 @@ def test_predict_depth_snaps_with_the_fv_label_and_records_the_radius(tmp_path):
         want = snap_edges(raw[i], labels, 3).astype(np.float16).astype(np.float32)
         np.testing.assert_allclose(sx.depth_pred(i), want, rtol=2e-3)
     np.testing.assert_array_equal(sx.depth_pred(5), raw[5])
+    assert any(not np.allclose(sx.depth_pred(i), raw[i]) for i in range(5))  # the snap changed the car's outline
     assert json.loads((snapped_dir / "depth_pred" / "_source.json").read_text())["snap_edges_px"] == 3
     with pytest.raises(InputError, match="snap_edges_px 3, not 0"):
-        predict_depth(snapped_dir, ckpt, **QUIET)
+        predict_depth(snapped_dir, ckpt, snap_edges_px=0, **QUIET)
+    assert predict_depth(snapped_dir, ckpt, snap_edges_px=3, **QUIET) == 0  # same radius: resumes
+
+
+def test_predict_depth_snaps_by_default_with_the_documented_radius():
+    import inspect
+
+    from skyeye_core.depth.predict import SNAP_EDGES_PX
+
+    assert SNAP_EDGES_PX == 4 and inspect.signature(predict_depth).parameters["snap_edges_px"].default == 4
