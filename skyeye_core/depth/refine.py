@@ -6,8 +6,9 @@ between the two, and so does the facade's rim beside it (docs/extract_depth.md "
 where the discontinuity is. For each vertical class (building, vegetation, person, two-wheeler, car, truck: the
 flat classes' depth changes along the row by design), a pixel of that class within ``radius_px`` of the class
 region's outline takes the depth of the nearest pixel of the region's interior (the region eroded ``radius_px``
-times by a 3x3 square), if that pixel is at most ``radius_px + 1.5`` away (the 5x5-mask approximation of the Euclidean distance). A region thinner than
-``2 radius_px + 1`` has no interior and keeps its depth. The image border is not an outline. numpy + OpenCV only.
+times by a 3x3 square), if that pixel is at most ``radius_px + 1.5`` away (OpenCV's 5x5-mask approximation of the
+Euclidean distance). A region thinner than ``2 radius_px + 1`` has no interior and keeps its depth. The image border
+is not an outline. numpy + OpenCV only.
 """
 
 from __future__ import annotations
@@ -39,7 +40,8 @@ def snap_edges(depth_m: np.ndarray, labels: np.ndarray, radius_px: int,
     out = np.array(depth_m, dtype=np.float32, copy=True)
     if radius_px == 0:
         return out
-    src = out.copy()
+    # a pixel has one class and an interior pixel is never an outline pixel, so the interiors read below are never
+    # pixels written by an earlier class: no second copy is needed
     kernel = np.ones((3, 3), np.uint8)
     for c in classes:
         region = (labels == c).astype(np.uint8)
@@ -52,7 +54,7 @@ def snap_edges(depth_m: np.ndarray, labels: np.ndarray, radius_px: int,
         dist, nearest = cv2.distanceTransformWithLabels(1 - inner, cv2.DIST_L2, 5,
                                                         labelType=cv2.DIST_LABEL_PIXEL)
         depth_of = np.zeros(int(nearest.max()) + 1, np.float32)
-        depth_of[nearest[inner == 1]] = src[inner == 1]
+        depth_of[nearest[inner == 1]] = out[inner == 1]
         rim = (region == 1) & (inner == 0) & (dist <= radius_px + 1.5)
         out[rim] = depth_of[nearest[rim]]
     return out
